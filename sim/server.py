@@ -526,9 +526,13 @@ class Simulator:
                     # (a mission transfer is one request per item): poll for its next
                     # packet for a moment before sleeping, since waking a sleeping
                     # process on loopback costs more than the exchange itself.
-                    spin_end = time.perf_counter() + min(SPIN_AFTER_TRAFFIC_S, timeout)
+                    # The spin counts against the sleep: a packet due from a lossy
+                    # channel must not wait for the spin's length on top.
+                    spin_start = time.perf_counter()
+                    spin_end = spin_start + min(SPIN_AFTER_TRAFFIC_S, timeout)
                     while not readable and time.perf_counter() < spin_end:
                         readable, _ = wait(readers, [], 0.0)
+                    timeout -= time.perf_counter() - spin_start
                 if not readable:
                     readable, _ = wait(readers, server.wants_write(), timeout)
                 heard = any(sock is not wake for sock in readable)
