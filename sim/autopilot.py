@@ -214,6 +214,7 @@ DEFAULT_STREAMS_S: dict[int, float] = {
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
     M.MAVLINK_MSG_ID_HOME_POSITION: 0.0,  # on request only
 }
+STREAM_SLOWDOWN_RECEIVING = 4
 _WALL_STREAMS_S = {M.MAVLINK_MSG_ID_HEARTBEAT: 1.0, M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0}
 
 
@@ -418,8 +419,12 @@ class Autopilot:
         """What wall time has made due (heartbeat, streams, transfer retries)."""
         out = self.missions.poll(now) + self._after_mission_change()
         min_wall = 1.0 / self.config.max_stream_rate_hz
+        # ArduPilot sends its streams four times slower while it requests plan items
+        # (GCS_MAVLINK::get_reschedule_interval_ms), leaving the radio to the transfer.
+        slow = STREAM_SLOWDOWN_RECEIVING if self.firmware is Firmware.ARDUPILOT and self.missions.receiving else 1
         for mid, stream in self._wall_streams.items():
-            if stream.interval_s > 0 and now - stream.last_wall_s >= stream.interval_s:
+            interval_s = stream.interval_s if mid == M.MAVLINK_MSG_ID_HEARTBEAT else stream.interval_s * slow
+            if stream.interval_s > 0 and now - stream.last_wall_s >= interval_s:
                 stream.last_wall_s = now
                 out.append(Outgoing(self._message(mid)))
         for mid, stream in self._streams.items():
@@ -429,7 +434,7 @@ class Autopilot:
             if now - stream.last_wall_s < min_wall:
                 continue
             stream.last_wall_s = now
-            stream.next_sim_s += stream.interval_s  # keep the cadence, not the poll's jitter
+            stream.next_sim_s += stream.interval_s * slow  # keep the cadence, not the poll's jitter
             if stream.next_sim_s <= self.time_s:  # fell behind (the wall cap): start afresh
                 stream.next_sim_s = self.time_s + stream.interval_s
             out.append(Outgoing(self._message(mid)))

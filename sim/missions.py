@@ -344,6 +344,11 @@ class MissionServer:
             return UploadPhase.RECEIVING
         return UploadPhase.IDLE
 
+    @property
+    def receiving(self) -> bool:
+        """Whether any upload is in progress."""
+        return bool(self._uploads)
+
     def handles(self, msg: Any) -> bool:
         return msg.get_msgId() in self._handlers
 

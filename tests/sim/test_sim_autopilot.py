@@ -12,6 +12,7 @@ from sim_helpers import GCS, HOME, count_msg, of_type, square_mission, to_msg
 from sim.autopilot import Autopilot, AutopilotConfig, Behaviour
 from sim.codec import extension_fields
 from sim.items import Firmware, MissionType, Outgoing, VehicleType
+from sim.missions import TransferTimeouts
 
 M = mavlink
 
@@ -224,6 +225,24 @@ def test_streams_follow_sim_time_at_real_time() -> None:
         out += ap.poll(k * 0.05)
     assert 38 <= _count(out, "GLOBAL_POSITION_INT") <= 41  # 4 Hz
     assert 9 <= _count(out, "SYS_STATUS") <= 11  # 1 Hz
+
+
+@pytest.mark.parametrize("firmware, slowed", [("ardupilot", True), ("px4", False)])
+def test_streams_slow_down_while_an_upload_is_received_as_on_ardupilot(firmware: str, slowed: bool) -> None:
+    def ten_seconds(ap: Autopilot, start_s: float) -> list[Outgoing]:
+        out: list[Outgoing] = []
+        for k in range(200):  # 10 s at 1x, polled at 20 Hz
+            fly(ap, 0.05, dt=0.05)
+            out += ap.poll(start_s + k * 0.05)
+        return out
+
+    ap = autopilot(firmware, timeouts=TransferTimeouts(first_item_s=100.0))
+    ap.handle(count_msg(5), GCS, 0.0)  # an upload starts and waits for its first item
+    receiving = ten_seconds(ap, 0.0)
+    assert ap.missions.receiving
+    positions = _count(receiving, "GLOBAL_POSITION_INT")
+    assert (9 <= positions <= 11) if slowed else (38 <= positions <= 41)  # 4 Hz, or a quarter of it
+    assert 9 <= _count(receiving, "HEARTBEAT") <= 11  # the heartbeat never slows
 
 
 def _flight(firmware: str) -> tuple[Autopilot, list[Outgoing]]:
