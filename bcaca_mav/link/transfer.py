@@ -58,6 +58,11 @@ DEFAULT_TIMEOUT_S = 1.5
 DEFAULT_ITEM_TIMEOUT_S = 0.25
 DEFAULT_RETRIES = 5
 MIN_FAST_TIMEOUT_S = 0.01  # the shortest wait fast recovery uses
+# Fast recovery's least margin over the smoothed round trip: on a steady link the
+# deviation decays to nothing and the scheduling jitter of two processes (a few
+# tenths of a millisecond, more under load) would make most waits expire early.
+FAST_TIMEOUT_JITTER_S = 0.002
+MAX_BURST = 4  # most items fast recovery sends at one expiry
 REPEATS_PER_RETRY = 4
 
 
@@ -210,6 +215,7 @@ class _Transfer:
         # them over from an earlier transfer on the same link, so that the first
         # losses of this one cost a round trip too, not item_timeout_s.
         self._srtt_s, self._rttvar_s = rtt if rtt is not None else (None, 0.0)
+        self._rtt_from_opening = False  # the estimate is the opening exchange's alone
         self._backoff = 0  # fast-recovery resends of the current message so far
         self._what = f"{self.mission_type.name.lower()} {self._verb}"
         self._handlers = {}
@@ -227,7 +233,8 @@ class _Transfer:
 
     @property
     def rtt(self) -> tuple[float, float] | None:
-        """(smoothed round trip, its deviation) in seconds, once measured (fast recovery)."""
+        """(smoothed round trip, its deviation) in seconds, once measured (only fast
+        recovery's waits use it)."""
         return None if self._srtt_s is None else (self._srtt_s, self._rttvar_s)
 
     @property
@@ -295,11 +302,15 @@ class _Transfer:
     # REQUEST_LIST with the same count. A loss costs a few round trips instead
     # of a full timeout.
 
-    def _sample_rtt(self, rtt_s: float) -> None:
-        if not self.fast_recovery or not (math.isfinite(rtt_s) and rtt_s > 0):
+    def _sample_rtt(self, rtt_s: float, opening: bool = False) -> None:
+        if not (math.isfinite(rtt_s) and rtt_s > 0):
             return  # no clock ticked: not a measurement
-        if self._srtt_s is None:
+        if self._srtt_s is None or (self._rtt_from_opening and not opening):
+            # The opening exchange's round trip stands in until the first item's: the
+            # vehicle's answer to it often waits behind a burst of telemetry (30 ms
+            # against 12 at 57600 baud), which averaged in slowly.
             self._srtt_s, self._rttvar_s = rtt_s, rtt_s / 2
+            self._rtt_from_opening = opening
         else:
             self._rttvar_s = 0.75 * self._rttvar_s + 0.25 * abs(self._srtt_s - rtt_s)
             self._srtt_s = 0.875 * self._srtt_s + 0.125 * rtt_s
@@ -309,7 +320,7 @@ class _Transfer:
         cap = self.timeout_s if self._phase in ("count", "list") else self.item_timeout_s
         if self._srtt_s is None:
             return self.item_timeout_s, cap
-        rto = max(MIN_FAST_TIMEOUT_S, self._srtt_s + 4 * self._rttvar_s)
+        rto = max(MIN_FAST_TIMEOUT_S, self._srtt_s + max(4 * self._rttvar_s, FAST_TIMEOUT_JITTER_S))
         return min(rto, self.item_timeout_s), cap
 
     def _item_wait_s(self) -> float:
@@ -425,6 +436,8 @@ class MissionUploader(_Transfer):
         self._n_sent = 0
         self._last_seq: int | None = None
         self._sent_at = [-math.inf] * self.total
+        self._behind = bytearray(self.total)  # when last sent behind others: its place in that burst
+        self._furthest_sent = -1
         self._dup_window_s = item_timeout_s / 4
         self._repeats = 0  # requests for the current item after the first
         self._opened_at = -math.inf  # when MISSION_COUNT went out
@@ -449,7 +462,7 @@ class MissionUploader(_Transfer):
         if seq >= self.total:
             log.debug("%s: request for seq %d of %d ignored", self._what, seq, self.total)
             return []
-        recent = now - self._sent_at[seq] < self._dup_window()
+        recent = now - self._sent_at[seq] < self._dup_window(seq)
         if self._last_seq is not None and seq < self._last_seq:
             return self._on_older_request(seq, now, recent)
         if seq == self._last_seq:
@@ -459,20 +472,31 @@ class MissionUploader(_Transfer):
             if self._repeats > self.retries * REPEATS_PER_RETRY:
                 return self._give_up(now, f"the vehicle asked for item {seq} {self._repeats} times without taking it")
         else:
-            if self._attempts == 0 and self._backoff == 0:
-                # Karn: only an answer to a message sent once measures the round trip.
-                asked_at = self._opened_at if self._last_seq is None else self._sent_at[self._last_seq]
-                self._sample_rtt(now - asked_at)
+            if self._attempts == 0 and self._backoff == 0 and (self._last_seq is None or not self._behind[self._last_seq]):
+                # Karn: only an answer to a message sent once measures the round trip;
+                # nor does one to an item that waited behind others on the wire.
+                if self._last_seq is None:
+                    self._sample_rtt(now - self._opened_at, opening=True)
+                else:
+                    self._sample_rtt(now - self._sent_at[self._last_seq])
             self._attempts = self._repeats = 0
             self._last_seq = seq
         self._backoff = 0
         self._note_requested(seq)
         self._seq = seq
         item = self._messages[seq]
-        self._arm(now, self._item_wait_s(), item, reset=False)
+        wait_s = self._item_wait_s()
+        if recent and self._behind[seq]:
+            # Sent a moment ago behind other items (fast recovery): its answer comes a
+            # round trip after it reached the vehicle, which the items ahead delayed.
+            # Waiting from now made every later wait expire early, and each early
+            # resend delayed the next answer again.
+            wait_s = max(wait_s, self._sent_at[seq] + (1 + self._behind[seq]) * wait_s - now)
+        self._arm(now, wait_s, item, reset=False)
         if recent:
             return []  # sent a moment ago, ahead of this request (fast recovery)
         self._mark_sent(seq, now)
+        self._behind[seq] = 0
         return [item]
 
     def _on_older_request(self, seq: int, now: float, recent: bool) -> list:
@@ -486,6 +510,7 @@ class MissionUploader(_Transfer):
         if recent:
             return []
         self._mark_sent(seq, now)
+        self._behind[seq] = 0
         return [self._messages[seq]]
 
     def _note_requested(self, seq: int) -> None:
@@ -498,36 +523,48 @@ class MissionUploader(_Transfer):
 
     def _mark_sent(self, seq: int, now: float) -> None:
         self._sent_at[seq] = now
+        self._furthest_sent = max(self._furthest_sent, seq)
         if not self._sent[seq]:
             self._sent[seq] = 1
             self._n_sent += 1
             self._events.append(Progress(self._n_sent, self.total))
 
-    # Fast recovery of an upload (see _Transfer): on expiry we send the next item
-    # (see _resend), and on later expiries the last one too, so that a loss costs
-    # a few round trips instead of the vehicle's own re-request timeout.
+    # Fast recovery of an upload (see _Transfer): on expiry we resend the item and
+    # send the next ones behind it (see _resend), so that a loss costs about one
+    # round trip instead of the vehicle's own re-request timeout.
 
-    def _dup_window(self) -> float:
-        """A repeat of a request within this of our answer is a link duplicate."""
+    def _dup_window(self, seq: int) -> float:
+        """A request for ``seq`` within this of sending it was on its way before the
+        item arrived: a link duplicate, a late copy, or (fast recovery) the vehicle
+        asking for an item that we sent right behind the one it had just taken."""
         if self.fast_recovery and self._srtt_s is not None:
-            return min(self._dup_window_s, self._srtt_s / 2)
+            # The vehicle asks for the item behind the one it took about a round trip
+            # after we sent that one, and one item's time on the wire (less than a
+            # round trip) later for each further item ahead in the burst. A request
+            # for an item sent first is a duplicate only if it is much sooner: the
+            # vehicle that lost it may ask again as soon as the next one arrives.
+            return min(self._dup_window_s, (0.5 + self._behind[seq]) * self._srtt_s)
         return self._dup_window_s
 
     def _resend(self, now: float) -> list:
         if self._seq is None:
             return [self._pending]  # MISSION_COUNT
-        ahead = self._seq + 1
-        ahead = ahead if self.fast_recovery and ahead < self.total and not self._requested[ahead] else None
-        out = []
-        # Fast recovery's first try sends only the next item: free if the request
-        # was merely late, right if it was lost, and a vehicle that lost our item
-        # asks for it again at once when the next one arrives out of order.
-        if ahead is None or self._backoff > 1:
-            out.append(self._pending)
-            self._sent_at[self._seq] = now
-        if ahead is not None:
-            out.append(self._messages[ahead])
-            self._mark_sent(ahead, now)
+        out = [self._pending]
+        self._sent_at[self._seq] = now
+        self._behind[self._seq] = 0
+        if not self.fast_recovery:
+            return out
+        # Fast recovery sends, in order behind this item, every item the vehicle may
+        # be waiting for: one past the furthest sent so far. If our item was lost
+        # the vehicle takes them all; if its request was lost it ignores what it
+        # holds (ArduPilot NACKs it, non-terminally) and takes the rest. Resending
+        # only this item left a vehicle that had taken the one sent ahead, and
+        # whose request for the next was lost, waiting for its own re-request.
+        last = min(self.total - 1, self._furthest_sent + 1, self._seq + MAX_BURST - 1)
+        for position, seq in enumerate(range(self._seq + 1, last + 1), start=1):
+            out.append(self._messages[seq])
+            self._mark_sent(seq, now)
+            self._behind[seq] = position
         return out
 
     def _on_ack(self, msg, now: float) -> list:
@@ -614,7 +651,7 @@ class MissionDownloader(_Transfer):
         self.total = msg.count
         self.opaque_id = getattr(msg, "opaque_id", 0)
         if self._attempts == 0 and self._backoff == 0:
-            self._sample_rtt(now - self._asked_at)
+            self._sample_rtt(now - self._asked_at, opening=True)
         if self.total == 0:
             return self._finish()
         self._fire(Trigger.COUNT)

@@ -667,16 +667,29 @@ def test_fast_recovery_adapts_the_wait_to_the_round_trip():
     assert t + 0.01 <= up.deadline < t + 0.02
 
 
-def test_fast_recovery_sends_the_next_item_then_both():
+def test_fast_recovery_resends_the_item_with_those_the_vehicle_may_want_behind_it():
     up, t = flowing(True)
     first = up.deadline
-    assert [m.seq for m in up.poll(first)] == [4]  # the next item, unasked
+    assert [m.seq for m in up.poll(first)] == [3, 4]  # lost item or lost request: both covered
     second = up.deadline
-    assert [m.seq for m in up.poll(second)] == [3, 4]  # then the last one too
+    # The vehicle may have taken item 4 and its request for 5 been lost: one past the furthest sent.
+    assert [m.seq for m in up.poll(second)] == [3, 4, 5]
     assert up.deadline - second > second - first > first - t  # waiting longer each time
-    at = second + 0.0005
-    assert up.receive(request(4), at) == []  # item 4 has just gone out
-    assert only(up.receive(request(5), at + 0.001)).seq == 5
+    assert [m.seq for m in up.poll(up.deadline)] == [3, 4, 5, 6]
+    assert [m.seq for m in up.poll(up.deadline)] == [3, 4, 5, 6]  # never more than MAX_BURST
+    at = up.deadline - 0.2
+    assert up.receive(request(5), at) == []  # item 5 has just gone out, behind 3 and 4
+    assert up.deadline > at + 0.01  # its answer is waited for from when it reaches the vehicle
+    assert only(up.receive(request(7), at + 0.001)).seq == 7
+
+
+def test_fast_recovery_answers_a_vehicle_asking_again_for_the_item_it_lost():
+    """Soak trace: item n lost twice; the vehicle asked for it again as soon as n+1
+    arrived out of order, and that request was taken for a duplicate."""
+    up, t = flowing(True)
+    burst = up.deadline
+    assert [m.seq for m in up.poll(burst)] == [3, 4]
+    assert only(up.receive(request(3), burst + 0.0015)).seq == 3  # most of a round trip later
 
 
 def test_fast_recovery_backs_off_and_keeps_the_spec_patience():
@@ -710,3 +723,26 @@ def test_fast_recovery_shortens_a_loss_to_a_few_round_trips(lost):
         assert vehicle.stored[0] == list(mission(20))
         times[fast] = link.now
     assert times[True] < 0.2 < times[False]
+
+
+def test_fast_recovery_takes_the_first_items_round_trip_over_the_openings():
+    """57600 baud: the answer to MISSION_COUNT waited behind telemetry (30 ms against
+    12 for an item); averaged in, it kept the first losses waiting 90 ms."""
+    up = uploader(10, fast_recovery=True)
+    up.start(0.0)
+    up.receive(request(0), 0.030)
+    assert up.rtt == pytest.approx((0.030, 0.015))
+    up.receive(request(1), 0.042)
+    assert up.rtt == pytest.approx((0.012, 0.006))  # replaced, not averaged
+    up.receive(request(2), 0.054)
+    assert up.rtt[0] == pytest.approx(0.012)  # from here on, averaged
+
+
+def test_an_item_sent_behind_others_does_not_measure_the_round_trip():
+    up, _ = flowing(True)
+    before = up.rtt
+    burst = up.deadline
+    assert [m.seq for m in up.poll(burst)] == [3, 4]
+    assert up.receive(request(4), burst + 0.002) == []  # the vehicle took 3, asks for 4 (already sent)
+    up.receive(request(5), burst + 0.030)  # answer to 4, which waited behind 3: not a sample
+    assert up.rtt == before

@@ -126,7 +126,7 @@ def test_a_late_copy_of_an_older_request_does_not_move_the_upload_back() -> None
     for seq in range(3):
         assert [m.seq for m in up.receive(_request(seq), 0.01 * (seq + 1))] == [seq]
     ahead = up.poll(up.deadline)
-    assert [m.seq for m in ahead] == [3] and up.sent_all  # the last item, ahead of its request
+    assert [m.seq for m in ahead] == [2, 3] and up.sent_all  # the last item, behind a resend of item 2
     assert [m.seq for m in up.receive(_request(1), up.deadline - 0.001)] == [1]  # the late copy, answered
     resent = [m.seq for _ in range(3) for m in up.poll(up.deadline)]
     assert set(resent) == {2, 3}  # still where the upload stands, not at item 1
