@@ -327,7 +327,7 @@ class Bridge:
             "retries": retries,
         }
         self._heartbeat = heartbeat
-        self._rtt: tuple[float, float] | None = None  # measured by fast recovery, reused by the next transfer
+        self._rtt: tuple[float, float] | None = None  # measured by each transfer, reused by the next
         self._latest: dict[str, object] = {}
         self._flight_log: deque | None = None  # flight messages kept for monitor()
         self._send_lock = threading.Lock()
@@ -698,7 +698,11 @@ class Bridge:
     def _step(self, machine) -> None:
         deadline = machine.deadline
         wait = 0.1 if deadline is None else max(0.0, deadline - time.monotonic())
-        msg = self._recv(min(wait, 0.5), spin_s=TRANSFER_SPIN_S)
+        # Polling pays only while answers come sooner than the poll lasts (loopback);
+        # over a radio it would burn the processor the other end may need.
+        rtt = getattr(machine, "rtt", None)  # a command has none
+        spin_s = TRANSFER_SPIN_S if rtt is None or rtt[0] < TRANSFER_SPIN_S else 0.0
+        msg = self._recv(min(wait, 0.5), spin_s=spin_s)
         now = time.monotonic()
         if msg is not None:
             self._observe(msg)
@@ -714,9 +718,11 @@ class Bridge:
         process on loopback."""
         msg = self._conn.recv_msg()
         if msg is None and spin_s > 0 and timeout_s > 0:
-            spin_end = time.perf_counter() + min(spin_s, timeout_s)
+            spin_start = time.perf_counter()
+            spin_end = spin_start + min(spin_s, timeout_s)
             while msg is None and time.perf_counter() < spin_end:
                 msg = self._conn.recv_msg()
+            timeout_s -= time.perf_counter() - spin_start  # so that a resend timer fires on time
         if msg is None and timeout_s > 0:
             self._conn.select(timeout_s)
             msg = self._conn.recv_msg()
