@@ -2,8 +2,11 @@
 
     python bench/soak.py [--uploads 1000] [--seed 0] [--rates 0,5,10,20,30]
                          [--duplicate 5] [--reorder 5] [--delay-ms 1]
+                         [--jobs 5] [--split 2]
 
-The uploads are spread evenly over the drop rates. For each rate a fresh
+The uploads are spread evenly over the drop rates; with --jobs the rates (cut
+into --split parts each) run side by side in worker processes, each part with
+its own simulator and relay and seed. For each rate a fresh
 simulator (ArduPilot flavour, in its own process) and a fresh lossy relay
 (tests/reliability/lossy_relay.py, the simulator's fault model on a UDP
 forwarder) stand between the bridge and the vehicle; the relay drops,
@@ -39,6 +42,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import AbstractContextManager, contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -156,6 +160,7 @@ def same_plan(mission_type: MissionType, a: tuple[MissionItem, ...], b: tuple[Mi
 
 @dataclass(frozen=True)
 class Outcome:
+    drop: float
     mission_type: MissionType
     items: int
     verdict: str
@@ -271,7 +276,7 @@ def soak_rate(drop: float, uploads: int, rng: np.random.Generator, options: Soak
                 relay.drain()
                 after = clean.download_items(mission_type)
                 verdict, silent, detail = classify(mission_type, items, held[mission_type], after, error)
-                outcome = Outcome(mission_type, len(items), verdict, silent, elapsed_s, retries, detail)
+                outcome = Outcome(drop, mission_type, len(items), verdict, silent, elapsed_s, retries, detail)
                 result.outcomes.append(outcome)
                 if on_outcome is not None:
                     on_outcome(outcome)
@@ -279,19 +284,70 @@ def soak_rate(drop: float, uploads: int, rng: np.random.Generator, options: Soak
     return result
 
 
+def _shares(total: int, parts: int) -> list[int]:
+    return [total // parts + (i < total % parts) for i in range(parts)]
+
+
 def soak(uploads: int, rates: list[float], seed: int, options: SoakOptions = SoakOptions(),
          vehicle: Vehicle = simulator_process, on_outcome: Callable[[Outcome], None] | None = None,
          on_rate: Callable[[RateResult], None] | None = None) -> list[RateResult]:
     """``uploads`` spread over the drop rates (in [0, 1]), each rate with its own vehicle and relay."""
     seeds = np.random.SeedSequence(seed).spawn(len(rates))
-    share = [uploads // len(rates) + (i < uploads % len(rates)) for i in range(len(rates))]
     out = []
-    for drop, n, s in zip(rates, share, seeds):
+    for drop, n, s in zip(rates, _shares(uploads, len(rates)), seeds):
         rng = np.random.default_rng(s)
         out.append(soak_rate(drop, n, rng, options, vehicle, int(s.generate_state(1)[0]), on_outcome))
         if on_rate is not None:
             on_rate(out[-1])
     return out
+
+
+@dataclass(frozen=True)
+class _Part:
+    """One process's share of a drop rate: its own simulator, relay and seed."""
+
+    drop: float
+    uploads: int
+    seed: np.random.SeedSequence
+    options: SoakOptions
+    verbose: bool
+
+
+def _run_part(part: _Part) -> RateResult:
+    def show(o: Outcome) -> None:
+        if part.verbose or o.verdict == CORRUPT:
+            print(describe(o), flush=True)
+
+    rng = np.random.default_rng(part.seed)
+    return soak_rate(part.drop, part.uploads, rng, part.options, simulator_process,
+                     int(part.seed.generate_state(1)[0]), show)
+
+
+def soak_parallel(uploads: int, rates: list[float], seed: int, options: SoakOptions, jobs: int, split: int,
+                  verbose: bool = False, on_rate: Callable[[RateResult], None] | None = None) -> list[RateResult]:
+    """As soak(), each rate's uploads cut into ``split`` parts run by ``jobs`` worker processes
+    (each part with its own simulator process and relay); results merged per rate."""
+    parts = []
+    for drop, n, s in zip(rates, _shares(uploads, len(rates)), np.random.SeedSequence(seed).spawn(len(rates))):
+        for share, sub in zip(_shares(n, split), s.spawn(split)):
+            parts.append(_Part(drop, share, sub, options, verbose))
+    merged = {drop: RateResult(drop) for drop in rates}
+    left = {drop: split for drop in rates}
+    parts.sort(key=lambda part: -part.drop)  # the lossiest take longest: start them first
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = {pool.submit(_run_part, part): part for part in parts}
+        for future in as_completed(futures):
+            drop = futures[future].drop
+            merged[drop].outcomes.extend(future.result().outcomes)
+            left[drop] -= 1
+            if left[drop] == 0 and on_rate is not None:
+                on_rate(merged[drop])
+    return [merged[drop] for drop in rates]
+
+
+def describe(o: Outcome) -> str:
+    return (f"  {100 * o.drop:g} % {o.verdict:12s} {o.mission_type.name:7s} {o.items:4d} items {o.elapsed_s:7.2f} s "
+            f"{o.retries:4d} retries {o.detail}")
 
 
 # -- the table -------------------------------------------------------------------------
@@ -344,6 +400,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-items", type=int, default=MAX_ITEMS, help=f"largest plan (default {MAX_ITEMS})")
     p.add_argument("--spec-timing", action="store_true", help="the spec's fixed timeouts instead of fast recovery")
     p.add_argument("--in-process", action="store_true", help="run the simulator on a thread of this process")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1: one rate after another)")
+    p.add_argument("--split", type=int, default=1, help="with --jobs: cut each rate's uploads into this many parts")
     p.add_argument("-v", "--verbose", action="store_true", help="print every upload")
     args = p.parse_args(argv)
     options = SoakOptions(duplicate=args.duplicate / 100, reorder=args.reorder / 100, delay_ms=args.delay_ms,
@@ -359,16 +417,20 @@ def main(argv: list[str] | None = None) -> int:
 
     def show(o: Outcome) -> None:
         if args.verbose or o.verdict == CORRUPT:
-            print(f"  {o.verdict:12s} {o.mission_type.name:7s} {o.items:4d} items {o.elapsed_s:7.2f} s "
-                  f"{o.retries:4d} retries {o.detail}", flush=True)
+            print(describe(o), flush=True)
 
     def done(r: RateResult) -> None:
         print(f"  drop {100 * r.drop:g} %: {len(r.outcomes)} uploads, {r.count(VERIFIED)} verified, "
               f"{r.count(FAILED_CLEAN)} failed-clean, {r.count(CORRUPT)} corrupt "
               f"({time.monotonic() - started:.0f} s so far)", flush=True)
 
-    results = soak(args.uploads, args.rates, args.seed, options,
-                   simulator_thread if args.in_process else simulator_process, show, done)
+    if args.jobs > 1 or args.split > 1:
+        if args.in_process:
+            p.error("--in-process runs one rate after another; leave out --jobs and --split")
+        results = soak_parallel(args.uploads, args.rates, args.seed, options, args.jobs, args.split, args.verbose, done)
+    else:
+        results = soak(args.uploads, args.rates, args.seed, options,
+                       simulator_thread if args.in_process else simulator_process, show, done)
     print(table(results), end="")
     print(f"wall time {time.monotonic() - started:.0f} s")
     return 1 if any(r.count(CORRUPT) for r in results) else 0
