@@ -62,7 +62,6 @@ MIN_FAST_TIMEOUT_S = 0.01  # the shortest wait fast recovery uses
 # deviation decays to nothing and the scheduling jitter of two processes (a few
 # tenths of a millisecond, more under load) would make most waits expire early.
 FAST_TIMEOUT_JITTER_S = 0.002
-MAX_BURST = 4  # most items fast recovery sends at one expiry
 REPEATS_PER_RETRY = 4
 
 
@@ -560,7 +559,10 @@ class MissionUploader(_Transfer):
         # holds (ArduPilot NACKs it, non-terminally) and takes the rest. Resending
         # only this item left a vehicle that had taken the one sent ahead, and
         # whose request for the next was lost, waiting for its own re-request.
-        last = min(self.total - 1, self._furthest_sent + 1, self._seq + MAX_BURST - 1)
+        # Not capped: a vehicle that took a whole burst and lost its requests would
+        # wait for its own re-requests, which at 30 % loss ran out first (soak).
+        # The burst grows by one item an expiry, so the retries bound it.
+        last = min(self.total - 1, self._furthest_sent + 1)
         for position, seq in enumerate(range(self._seq + 1, last + 1), start=1):
             out.append(self._messages[seq])
             self._mark_sent(seq, now)

@@ -676,11 +676,11 @@ def test_fast_recovery_resends_the_item_with_those_the_vehicle_may_want_behind_i
     assert [m.seq for m in up.poll(second)] == [3, 4, 5]
     assert up.deadline - second > second - first > first - t  # waiting longer each time
     assert [m.seq for m in up.poll(up.deadline)] == [3, 4, 5, 6]
-    assert [m.seq for m in up.poll(up.deadline)] == [3, 4, 5, 6]  # never more than MAX_BURST
+    assert [m.seq for m in up.poll(up.deadline)] == [3, 4, 5, 6, 7]  # until the vehicle answers
     at = up.deadline - 0.2
     assert up.receive(request(5), at) == []  # item 5 has just gone out, behind 3 and 4
     assert up.deadline > at + 0.01  # its answer is waited for from when it reaches the vehicle
-    assert only(up.receive(request(7), at + 0.001)).seq == 7
+    assert only(up.receive(request(8), at + 0.001)).seq == 8
 
 
 def test_fast_recovery_answers_a_vehicle_asking_again_for_the_item_it_lost():
