@@ -185,11 +185,11 @@ class LossyRelay:
     def _deliver(self, now: float) -> None:
         with self._lock:
             up, down = self._up.channel.deliver(now), self._down.channel.deliver(now)
-        try:
-            for data in up:
-                self._veh_sock.sendto(data, self.vehicle)
-            if self._gcs_addr is not None:
-                for data in down:
-                    self._gcs_sock.sendto(data, self._gcs_addr)
-        except OSError:
-            pass  # a full buffer or a vanished peer: lost datagrams, as on any UDP link
+        sends = [(self._veh_sock, data, self.vehicle) for data in up]
+        if self._gcs_addr is not None:
+            sends += [(self._gcs_sock, data, self._gcs_addr) for data in down]
+        for sock, data, addr in sends:
+            try:
+                sock.sendto(data, addr)
+            except OSError:
+                pass  # a full buffer or a vanished peer: this datagram is lost, as on any UDP link
