@@ -8,7 +8,7 @@ the link-limited rate, i.e. the time the upload's own bytes (MISSION_COUNT,
 each MISSION_REQUEST_INT and MISSION_ITEM_INT once, the MISSION_ACK; both
 directions, as a half-duplex radio carries them) need at 10 bits per byte.
 
-    python bench/upload.py [--sizes 10 100 500 1000] [--repeats 3] [--radio-sizes 100]
+    python bench/upload.py [--sizes 10 100 500 1000] [--repeats 3] [--radio-sizes 100 500] [--radio-repeats 3]
 
 Prints one Markdown table. Tools that are not installed are left out, with a note.
 """
@@ -297,8 +297,9 @@ def ours_fast(url: str, missions: list[Mission]) -> list[float]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[10, 100, 500, 1000])
-    parser.add_argument("--radio-sizes", type=int, nargs="+", default=[100])
+    parser.add_argument("--radio-sizes", type=int, nargs="+", default=[100, 500])
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--radio-repeats", type=int, default=3, help="uploads per tool on the radio (median)")
     parser.add_argument(
         "--tools",
         nargs="+",
@@ -336,13 +337,14 @@ def main(argv: list[str] | None = None) -> int:
         limit_s = wire_bytes_per_upload(n) * 10 / RADIO_BAUD
         for name, fn in tools.items():
             try:
-                seconds = measure(fn, n, 1, **radio)
+                seconds = measure(fn, n, args.radio_repeats, **radio)
                 share = f"{limit_s / seconds:.0%} of link-limited ({n / limit_s:.0f} items/s)"
                 rows.append((name, "57600 baud, 5 % loss", n, seconds, n / seconds, share))
             except Exception as exc:
                 rows.append((name, "57600 baud, 5 % loss", n, None, None, f"failed: {str(exc)[:60]}"))
 
-    print(f"Mission upload to the bundled simulator ({os.cpu_count()} cores, median of {args.repeats} on loopback)\n")
+    print(f"Mission upload to the bundled simulator ({os.cpu_count()} cores, median of {args.repeats} on loopback, "
+          f"{args.radio_repeats} on the radio)\n")
     print("| tool | link | items | time (ms) | items/s | note |")
     print("| --- | --- | ---: | ---: | ---: | --- |")
     for name, link, n, seconds, rate, note in rows:
