@@ -434,9 +434,10 @@ class Autopilot:
             if now - stream.last_wall_s < min_wall:
                 continue
             stream.last_wall_s = now
-            stream.next_sim_s += stream.interval_s * slow  # keep the cadence, not the poll's jitter
+            interval_s = stream.interval_s * slow
+            stream.next_sim_s += interval_s  # keep the cadence, not the poll's jitter
             if stream.next_sim_s <= self.time_s:  # fell behind (the wall cap): start afresh
-                stream.next_sim_s = self.time_s + stream.interval_s
+                stream.next_sim_s = self.time_s + interval_s
             out.append(Outgoing(self._message(mid)))
         return out
 

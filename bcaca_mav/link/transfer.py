@@ -495,7 +495,6 @@ class MissionUploader(_Transfer):
         if recent:
             return []  # sent a moment ago, ahead of this request (fast recovery)
         self._mark_sent(seq, now)
-        self._behind[seq] = 0
         return [item]
 
     def _on_older_request(self, seq: int, now: float, recent: bool) -> list:
@@ -509,7 +508,6 @@ class MissionUploader(_Transfer):
         if recent:
             return []
         self._mark_sent(seq, now)
-        self._behind[seq] = 0
         return [self._messages[seq]]
 
     def _note_requested(self, seq: int) -> None:
@@ -520,8 +518,10 @@ class MissionUploader(_Transfer):
         self._fire(Trigger.ALL_REQUESTED if all_asked and self.state is not State.AWAIT_ACK else Trigger.REQUEST)
         self._phase = "ack" if all_asked else "items"
 
-    def _mark_sent(self, seq: int, now: float) -> None:
+    def _mark_sent(self, seq: int, now: float, behind: int = 0) -> None:
+        """``behind``: how many items went out just ahead of it in the same burst."""
         self._sent_at[seq] = now
+        self._behind[seq] = behind
         self._furthest_sent = max(self._furthest_sent, seq)
         if not self._sent[seq]:
             self._sent[seq] = 1
@@ -549,8 +549,7 @@ class MissionUploader(_Transfer):
         if self._seq is None:
             return [self._pending]  # MISSION_COUNT
         out = [self._pending]
-        self._sent_at[self._seq] = now
-        self._behind[self._seq] = 0
+        self._mark_sent(self._seq, now)
         if not self.fast_recovery:
             return out
         # Fast recovery sends, in order behind this item, every item the vehicle may
@@ -565,8 +564,7 @@ class MissionUploader(_Transfer):
         last = min(self.total - 1, self._furthest_sent + 1)
         for position, seq in enumerate(range(self._seq + 1, last + 1), start=1):
             out.append(self._messages[seq])
-            self._mark_sent(seq, now)
-            self._behind[seq] = position
+            self._mark_sent(seq, now, behind=position)
         return out
 
     def _on_ack(self, msg, now: float) -> list:
