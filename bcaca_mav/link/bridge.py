@@ -1,4 +1,4 @@
-"""A vehicle over MAVLink: pymavlink's connection wired to the transfer state machines.
+"""A vehicle over MAVLink: the connection wired to the transfer state machines.
 
 ``Bridge.connect(url)`` opens the link (``udpin:``, ``udpout:``, ``tcp:``,
 ``tcpin:``, or a serial device ``/dev/ttyUSB0`` with ``baud``), speaks MAVLink 2
@@ -7,34 +7,32 @@ otherwise, sends a GCS HEARTBEAT every second, and waits for the vehicle's
 HEARTBEAT: that picks the target (system, component) and the firmware
 (ArduPilot keeps home at mission seq 0; PX4 and others do not).
 
-Every pymavlink ``mavutil`` call of the package lives in this module. The loop
-that drives a state machine is short: block on the socket until a message
-arrives or the machine's deadline passes, feed it, send what it returns.
+The pieces live beside it: URL checks in ``url``, the transport in
+``connection``, signing keys in ``signing``, the flight monitor in ``monitor``.
+The loop that drives a state machine is short: block on the socket until a
+message arrives or the machine's deadline passes, feed it, send what it returns.
 Units: degrees, metres, seconds, as the names say.
 """
 
 from __future__ import annotations
 
-import contextlib
-import hashlib
-import io
-import ipaddress
 import logging
-import math
 import os
 import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from bcaca_mav.errors import ConfigError, LinkError, MissionTransferError
 from bcaca_mav.link.command import CommandSender
+from bcaca_mav.link.connection import Beater, Codec, open_connection, wait_vehicle_heartbeat
+from bcaca_mav.link.monitor import FlightEvent, FlightReport, FlightTracker, ItemReached, MissionCurrent, Position
 from bcaca_mav.link.results import MissionResult
+from bcaca_mav.link.signing import load_signing_key
 from bcaca_mav.link.transfer import (
     DEFAULT_ITEM_TIMEOUT_S,
     DEFAULT_RETRIES,
@@ -47,13 +45,28 @@ from bcaca_mav.link.transfer import (
     Progress,
     SetCurrent,
 )
+from bcaca_mav.link.url import LinkUrl, parse_link_url
 from bcaca_mav.link.verify import mission_differences
 from bcaca_mav.mission.items import Firmware, Mission, MissionItem, MissionType
+
+__all__ = [
+    "Bridge",
+    "Codec",
+    "FlightEvent",
+    "FlightReport",
+    "ItemReached",
+    "LinkUrl",
+    "MissionCurrent",
+    "Position",
+    "TransferProgress",
+    "UploadReport",
+    "load_signing_key",
+    "parse_link_url",
+]
 
 log = logging.getLogger(__name__)
 
 MAV_COMP_ID_MISSIONPLANNER = 190
-LOOPBACK = "127.0.0.1"
 #: During a transfer, how long to poll for the vehicle's answer before sleeping.
 TRANSFER_SPIN_S = 0.002
 # The read-back after an upload the vehicle has just answered gets this many times
@@ -61,7 +74,6 @@ TRANSFER_SPIN_S = 0.002
 # up early would leave the user not knowing what the vehicle holds.
 READBACK_PATIENCE = 4
 _SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-_NETWORK_SCHEMES = ("udpin:", "udpout:", "udp:", "udpbcast:", "tcp:", "tcpin:")
 _MISSION_MESSAGES = frozenset(
     {
         "MISSION_REQUEST",
@@ -86,212 +98,11 @@ class TransferProgress:
 
 
 @dataclass(frozen=True)
-class MissionCurrent:
-    seq: int
-    total: int
-
-
-@dataclass(frozen=True)
-class ItemReached:
-    seq: int
-
-
-@dataclass(frozen=True)
-class Position:
-    lat_deg: float
-    lon_deg: float
-    relative_alt_m: float
-    distance_m: float  # flown since monitor() started
-    elapsed_s: float
-
-
-@dataclass(frozen=True)
 class UploadReport:
     counts: dict[MissionType, int]  # items uploaded per type
     verified: bool  # read back and compared item by item
     elapsed_s: float
     opaque_ids: dict[MissionType, int] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class FlightReport:
-    waypoints_reached: tuple[int, ...]
-    flight_time_s: float
-    track: tuple[tuple[float, float, float], ...]  # (lat_deg, lon_deg, relative_alt_m)
-    distance_m: float
-    mission_completed: bool  # the last item was reached
-    landed: bool
-    disarmed: bool
-    timed_out: bool
-
-
-FlightEvent = MissionCurrent | ItemReached | Position
-
-
-def load_signing_key(path: str | os.PathLike) -> bytes:
-    """The 32-byte key in a text file of exactly 64 hex characters (whitespace allowed)."""
-    try:
-        text = Path(path).read_text(encoding="ascii")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: cannot read the signing key ({exc})") from exc
-    hexdigits = "".join(text.split())
-    if len(hexdigits) != 64:
-        raise ConfigError(f"{path}: a signing key is 64 hex characters (32 bytes), found {len(hexdigits)}")
-    try:
-        return bytes.fromhex(hexdigits)
-    except ValueError as exc:
-        raise ConfigError(f"{path}: the signing key is not hexadecimal") from exc
-
-
-class _Codec(mavlink.MAVLink):
-    """pymavlink's MAVLink 2 codec with two fixes.
-
-    The signature is checked before its timestamp is remembered: pymavlink records
-    a stream's timestamp first, so that one forged packet with a far-future
-    timestamp, made without the key, had every genuine packet of that stream
-    refused as a replay from then on.
-
-    On a datagram link (``datagrams``), a frame torn at the end of a datagram is
-    dropped when the next datagram arrives: UDP never splits a frame, and pymavlink
-    would wait for the rest of it, swallowing the genuine frames that follow (30
-    bytes of 0xFD, a frame of 253 announced bytes, stalled an upload for 2 s).
-    """
-
-    datagrams = False
-
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        self._ready: deque = deque()  # complete frames of an earlier datagram, not yet handed out
-
-    def parse_char(self, c):
-        if not self.datagrams:
-            return super().parse_char(c)
-        if len(c):
-            while (msg := super().parse_char(b"")) is not None:
-                self._ready.append(msg)
-            self.buf, self.buf_index = bytearray(), 0
-            self.expected_length, self.have_prefix_error = mavlink.HEADER_LEN_V1 + 2, False
-        if not self._ready:
-            return super().parse_char(c)
-        if len(c) and (msg := super().parse_char(c)) is not None:
-            self._ready.append(msg)
-        return self._ready.popleft()
-
-    def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:
-        digest = hashlib.sha256(self.signing.secret_key + bytes(msgbuf[:-6])).digest()[:6]
-        if digest != bytes(msgbuf[-6:]):
-            return False
-        return super().check_signature(msgbuf, srcSystem, srcComponent)
-
-
-@dataclass(frozen=True)
-class LinkUrl:
-    """A link as ``Bridge.connect`` takes it: scheme (udpin, udpout, udp, udpbcast, tcp,
-    tcpin, or serial), host and port (network), device and baud (serial)."""
-
-    scheme: str
-    host: str = ""
-    port: int = 0
-    device: str = ""
-    baud: int = 57600
-
-    @property
-    def listens(self) -> bool:
-        """Whether we bind a socket that others send to (pymavlink's udp: is udpin:)."""
-        return self.scheme in ("udpin", "udp", "tcpin")
-
-    @property
-    def reaches_other_machines(self) -> bool:
-        """Listening on, or broadcasting to, an address other than this machine's loopback."""
-        if self.scheme == "udpbcast":
-            return True
-        return self.listens and not _is_loopback(self.host)
-
-    @property
-    def pymavlink_device(self) -> str:
-        if self.scheme == "serial":
-            return self.device
-        host = f"[{self.host}]" if ":" in self.host else self.host
-        return f"{self.scheme}:{host}:{self.port}"
-
-
-def _is_loopback(host: str) -> bool:
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
-
-
-def parse_link_url(url: str, baud: int = 57600) -> LinkUrl:
-    """Check a link's URL before pymavlink sees it (it raises bare ValueErrors, or
-    OverflowError for a port past 65535); ConfigError says what is valid."""
-    usage = ("use udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT "
-             "or a serial device such as /dev/ttyUSB0 (optionally :BAUD)")
-    device = url.removeprefix("serial:")
-    if not device.startswith(_NETWORK_SCHEMES):
-        if not device.startswith(("/", "COM")):
-            raise ConfigError(f"{url}: unknown link; {usage}")
-        head, _, tail = device.rpartition(":")
-        if head and head.startswith(("/", "COM")):
-            if not tail.isdigit() or int(tail) <= 0:
-                raise ConfigError(f"{url}: the baud rate after the device must be a whole number > 0, got {tail!r}")
-            device, baud = head, int(tail)  # /dev/ttyUSB0:57600
-        return LinkUrl("serial", device=device, baud=baud)
-    scheme, _, rest = device.partition(":")
-    host, sep, port_text = rest.rpartition(":")
-    host = host.removeprefix("[").removesuffix("]")
-    if not sep or not host:
-        raise ConfigError(f"{url}: expected {scheme}:HOST:PORT, e.g. {scheme}:127.0.0.1:14550")
-    if ":" in host:
-        raise ConfigError(f"{url}: pymavlink's network links take IPv4 addresses or host names, not IPv6")
-    lowest = 0 if scheme in ("udpin", "udp", "tcpin") else 1
-    if not (port_text.isascii() and port_text.isdigit()) or not lowest <= int(port_text) <= 65535:
-        raise ConfigError(f"{url}: the port must be a whole number in {lowest}..65535, got {port_text!r}")
-    if scheme in ("udpin", "udp", "tcpin") and not _is_ip(host) and host != "localhost":
-        raise ConfigError(f"{url}: a listening address must be an IP address or localhost, got {host!r}")
-    return LinkUrl(scheme, host=host, port=int(port_text), baud=baud)
-
-
-def _is_ip(host: str) -> bool:
-    try:
-        ipaddress.ip_address(host)
-    except ValueError:
-        return False
-    return True
-
-
-def _open(link: LinkUrl, url: str, source_system: int, source_component: int):
-    # pymavlink prints its connection attempts ("... sleeping"); the library does not.
-    chatter = io.StringIO()
-    try:
-        with contextlib.redirect_stdout(chatter):
-            conn = mavutil.mavlink_connection(
-                link.pymavlink_device,
-                baud=link.baud,
-                source_system=source_system,
-                source_component=source_component,
-                dialect="ardupilotmega",
-                autoreconnect=False,
-            )
-    except (OSError, ValueError, OverflowError) as exc:
-        raise LinkError(f"{url}: cannot open the link ({exc})") from exc
-    finally:
-        if chatter.getvalue().strip():
-            log.debug("pymavlink: %s", chatter.getvalue().strip())
-    if link.scheme == "udpout" and _is_loopback(link.host):
-        # Otherwise the OS binds our end to every interface at the first send, and
-        # anyone on the network could talk to the bridge through it.
-        conn.port.bind((LOOPBACK, 0))
-    # MAVLink 2 from the first byte, whatever the environment said when
-    # pymavlink was imported: our own codec instance, no auto-switching.
-    conn.mav = _Codec(conn, srcSystem=source_system, srcComponent=source_component)
-    conn.mav.datagrams = link.scheme.startswith("udp")
-    conn.mav.robust_parsing = True
-    conn.WIRE_PROTOCOL_VERSION = "2.0"
-    conn.first_byte = False
-    return conn
 
 
 class Bridge:
@@ -376,13 +187,13 @@ class Bridge:
             key = signing_key if isinstance(signing_key, bytes) else load_signing_key(signing_key)
             if len(key) != 32:
                 raise ConfigError("a signing key is 32 bytes")
-        conn = _open(link, url, source_system, source_component)
+        conn = open_connection(link, url, source_system, source_component)
         if key is not None:
             conn.setup_signing(key, sign_outgoing=True)
-        probe = _Beater(conn, threading.Lock())
+        probe = Beater(conn, threading.Lock())
         probe.start()
         try:
-            heartbeat = _wait_vehicle_heartbeat(conn, target_system, timeout_s, url)
+            heartbeat = wait_vehicle_heartbeat(conn, target_system, timeout_s, url)
         except BaseException:
             probe.stop()
             conn.close()
@@ -399,7 +210,7 @@ class Bridge:
             retries=retries,
             fast_recovery=fast_recovery,
         )
-        bridge._beater = _Beater(conn, bridge._send_lock)
+        bridge._beater = Beater(conn, bridge._send_lock)
         bridge._beater.start()
         log.info(
             "connected to system %d component %d (%s) on %s",
@@ -654,7 +465,7 @@ class Bridge:
         while arm(), set_mode() or start_mission() waited is reported in full."""
         if self._flight_log is None:
             self._flight_log = deque()
-        log_, flight = self._flight_log, _FlightTracker(self.target_component, self.armed)
+        log_, flight = self._flight_log, FlightTracker(self.target_component, self.armed)
         deadline = time.monotonic() + timeout_s
         timed_out = False
         try:
@@ -743,7 +554,7 @@ class Bridge:
         self._latest[kind] = msg
         if kind == "HEARTBEAT" and msg.get_srcComponent() == self.target_component:
             self._heartbeat = msg
-        if self._flight_log is not None and kind in _FlightTracker.KINDS:
+        if self._flight_log is not None and kind in FlightTracker.KINDS:
             self._flight_log.append(msg)
 
     def _addressed_to_us(self, msg) -> bool:
@@ -836,163 +647,12 @@ class Bridge:
         return f"; the vehicle now holds {len(got)} {mission_type.name.lower()} items{atomic}"
 
 
-class _FlightTracker:
-    """Turns flight messages, in the order received, into events and a FlightReport."""
-
-    KINDS = frozenset({"MISSION_CURRENT", "MISSION_ITEM_REACHED", "GLOBAL_POSITION_INT", "HEARTBEAT"})
-
-    def __init__(self, component: int, armed: bool) -> None:
-        self.component = component
-        self.armed = armed
-        self.flew = armed
-        self.ended = False
-        self.reached: list[int] = []
-        self.track: list[tuple[float, float, float]] = []
-        self.distance_m = 0.0
-        self.total = 0
-        self.current: int | None = None
-        self.t_first: float | None = None
-        self.t_armed: float | None = time.time() if armed else None
-        self.t_end: float | None = None
-        # The vehicle's own clock (GLOBAL_POSITION_INT.time_boot_ms): flight time
-        # is the vehicle's, which is not the wall clock's on a simulator that
-        # runs faster than real time.
-        self.boot_s: float | None = None
-        self.boot_armed_s: float | None = None
-        self.boot_end_s: float | None = None
-        # Flight time is airborne time: from the first to the last position
-        # sample that was off the ground or moving (HEARTBEAT, which says when
-        # the vehicle disarmed, comes only once a wall second).
-        self.airborne_first_s: float | None = None
-        self.airborne_last_s: float | None = None
-
-    def feed(self, msg) -> FlightEvent | None:
-        stamp = getattr(msg, "_timestamp", None) or time.time()
-        if self.t_first is None:
-            self.t_first = stamp
-        kind = msg.get_type()
-        if kind == "HEARTBEAT":
-            if msg.get_srcComponent() == self.component:
-                self.armed = bool(msg.base_mode & _SAFETY_ARMED)
-                if self.armed and not self.flew:
-                    self.flew, self.t_armed = True, stamp
-                    self.boot_armed_s = self.boot_s
-                if self.flew and not self.armed:
-                    self.ended, self.t_end = True, stamp
-                    self.boot_end_s = self.boot_s
-            return None
-        if kind == "MISSION_CURRENT":
-            self.total = max(self.total, getattr(msg, "total", 0))
-            if msg.seq == self.current:
-                return None
-            self.current = msg.seq
-            return MissionCurrent(msg.seq, self.total)
-        if kind == "MISSION_ITEM_REACHED":
-            if self.reached and self.reached[-1] == msg.seq:
-                return None
-            self.reached.append(msg.seq)
-            return ItemReached(msg.seq)
-        point = (msg.lat / 1e7, msg.lon / 1e7, msg.relative_alt / 1000.0)
-        self.boot_s = msg.time_boot_ms / 1000.0
-        if self.flew and self.boot_armed_s is None:
-            self.boot_armed_s = self.boot_s
-        moving = math.hypot(msg.vx, msg.vy, msg.vz) > 10  # cm/s
-        if self.flew and (point[2] > 0.2 or moving):
-            if self.airborne_first_s is None:
-                self.airborne_first_s = self.boot_s
-            self.airborne_last_s = self.boot_s
-        if self.track:
-            self.distance_m += _distance_m(self.track[-1], point)
-        self.track.append(point)
-        start = self.boot_armed_s if self.boot_armed_s is not None else self.boot_s
-        return Position(*point, self.distance_m, self.boot_s - start)
-
-    def report(self, timed_out: bool) -> FlightReport:
-        last = self.total - 1
-        if self.airborne_first_s is not None and self.airborne_last_s is not None:
-            flight_time_s = self.airborne_last_s - self.airborne_first_s
-        elif self.boot_armed_s is not None and self.boot_s is not None:
-            end_boot = self.boot_end_s if self.boot_end_s is not None else self.boot_s
-            flight_time_s = max(0.0, end_boot - self.boot_armed_s)
-        else:
-            end = self.t_end if self.t_end is not None else time.time()
-            flight_time_s = 0.0 if self.t_armed is None else end - self.t_armed
-        return FlightReport(
-            waypoints_reached=tuple(self.reached),
-            flight_time_s=flight_time_s,
-            track=tuple(self.track),
-            distance_m=self.distance_m,
-            mission_completed=self.total > 0 and (last in self.reached or self.current == self.total),
-            landed=not self.armed and (not self.track or self.track[-1][2] < 1.0),
-            disarmed=not self.armed,
-            timed_out=timed_out,
-        )
-
-
-class _Beater:
-    """Our HEARTBEAT once a second, from a thread, while the link is open."""
-
-    def __init__(self, conn, lock: threading.Lock, period_s: float = 1.0) -> None:
-        self._conn = conn
-        self._lock = lock
-        self._period_s = period_s
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._loop, name="mavlink-heartbeat", daemon=True)
-        self._msg = mavlink.MAVLink_heartbeat_message(
-            mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3
-        )
-
-    def start(self) -> None:
-        self._thread.start()
-
-    def stop(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=2.0)
-
-    def _loop(self) -> None:
-        while not self._stop.is_set():
-            try:
-                with self._lock:
-                    self._conn.mav.send(self._msg)
-            except OSError as exc:
-                log.debug("heartbeat not sent: %s", exc)
-            self._stop.wait(self._period_s)
-
-
-def _wait_vehicle_heartbeat(conn, target_system: int | None, timeout_s: float, url: str):
-    deadline = time.monotonic() + timeout_s
-    while True:
-        left = deadline - time.monotonic()
-        if left <= 0:
-            who = f"system {target_system}" if target_system is not None else "a vehicle"
-            raise LinkError(f"{url}: no HEARTBEAT from {who} within {timeout_s:g} s")
-        msg = conn.recv_msg()
-        if msg is None:
-            conn.select(min(left, 0.2))
-            continue
-        if msg.get_type() != "HEARTBEAT":
-            continue
-        if msg.type == mavlink.MAV_TYPE_GCS or msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
-            continue
-        if target_system is not None and msg.get_srcSystem() != target_system:
-            continue
-        return msg
-
-
 def _home_item(mission: Mission) -> MissionItem:
     if mission.home is not None:
         lat, lon, alt = mission.home
     else:
         lat = lon = alt = 0.0
     return MissionItem(command=16, frame=0, x=round(lat * 1e7), y=round(lon * 1e7), z=alt)
-
-
-def _distance_m(a: tuple[float, float, float], b: tuple[float, float, float]) -> float:
-    """Equirectangular distance: plenty for consecutive positions a second apart."""
-    lat = math.radians((a[0] + b[0]) / 2)
-    dx = math.radians(b[1] - a[1]) * math.cos(lat) * 6371008.8
-    dy = math.radians(b[0] - a[0]) * 6371008.8
-    return math.hypot(dx, dy, b[2] - a[2])
 
 
 def _first_seq(diff: str) -> int | None:

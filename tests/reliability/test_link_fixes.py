@@ -150,7 +150,7 @@ def test_an_upload_completed_by_an_item_sent_ahead_is_found_by_the_read_back() -
 def test_a_frame_torn_at_the_end_of_a_datagram_does_not_swallow_the_next() -> None:
     """Fuzz: 30 bytes of 0xFD (a frame announcing 253 bytes) in one datagram made pymavlink
     wait for the rest, eating the genuine frames of the next datagrams: 2 s of retries."""
-    from bcaca_mav.link.bridge import _Codec
+    from bcaca_mav.link.connection import Codec as _Codec
 
     def frames(*msgs):
         return b"".join(m.pack(M.MAVLink(None, 1, 1)) for m in msgs)

@@ -109,7 +109,7 @@ def test_the_bridge_binds_loopback_when_the_vehicle_is_on_loopback() -> None:
                                  "udpbcast:192.168.1.255:14550"])
 def test_listening_beyond_loopback_needs_allow_remote(url: str, monkeypatch, caplog) -> None:
     opened = []
-    monkeypatch.setattr(bridge_module, "_open", lambda link, *a: opened.append(link) or _Refused())
+    monkeypatch.setattr(bridge_module, "open_connection", lambda link, *a: opened.append(link) or _Refused())
     with pytest.raises(ConfigError, match="allow-remote"):
         Bridge.connect(url, timeout_s=0.1)
     assert opened == []  # refused before any socket exists
