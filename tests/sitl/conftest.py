@@ -28,10 +28,11 @@ ARDUPILOT_DIR = Path(os.environ.get("BCACA_ARDUPILOT_DIR", REPO.parent / "shared
 ARDUCOPTER = ARDUPILOT_DIR / "arducopter"
 START_SH = ARDUPILOT_DIR / "start.sh"
 
-# Instances 0-2 are left to people running SITL by hand; each test process
-# takes its instances from a range of its own (pytest-xdist workers too).
+# Instances 0-9 are left to people running SITL by hand; each test process takes
+# its instances from a range of its own (pytest-xdist workers too), or from
+# $BCACA_SITL_FIRST_INSTANCE when several suites run on one machine.
 _worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0").lstrip("gw") or "0"
-_instances = itertools.count(10 + 20 * int(_worker))
+_instances = itertools.count(int(os.environ.get("BCACA_SITL_FIRST_INSTANCE", 10 + 20 * int(_worker))))
 
 
 def pytest_collection_modifyitems(config, items):
