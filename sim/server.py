@@ -73,6 +73,7 @@ class CoreStats:
     messages: int = 0
     sent: int = 0
     handler_errors: int = 0
+    framer_errors: int = 0  # the framer itself raised: a bug, like handler_errors
 
 
 class SimulatorCore:
@@ -155,6 +156,7 @@ class SimulatorCore:
         try:
             frames = client.framer.feed_datagram(data) if datagram else client.framer.feed(data)
         except Exception:  # the receive path must survive anything a peer sends
+            self.stats.framer_errors += 1
             log.exception("framing failed for %s", peer)
             client.framer = Framer()
             return

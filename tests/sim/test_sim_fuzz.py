@@ -1,7 +1,8 @@
 """Fuzzing the receive path: random bytes, mutated packets, well-formed packets with wild fields.
 
 Whatever arrives, no exception may escape the core, and none may even reach its
-last-resort handler (``handler_errors`` counts those).
+last-resort handlers (``handler_errors`` counts those of the message handlers,
+``framer_errors`` those of the framer).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from sim_helpers import count_msg, square_mission, to_msg
 
 from sim import MissionItem, SimulatorConfig, SimulatorCore
 from sim.autopilot import Autopilot, AutopilotConfig
+from sim.codec import Framer
 from sim.items import Source
 from sim.missions import MISSION_COMMANDS
 
@@ -147,7 +149,28 @@ def feed(c: SimulatorCore, chunks: list[bytes], datagram: bool) -> None:
         now += 0.05
         c.tick(now)
     c.tick(now + 10.0)  # let every transfer time out
-    assert c.stats.handler_errors == 0
+    assert no_errors(c)
+
+
+def no_errors(c: SimulatorCore) -> bool:
+    return (c.stats.handler_errors, c.stats.framer_errors) == (0, 0)
+
+
+def test_a_framer_exception_is_counted_and_the_peer_starts_afresh(monkeypatch: Any) -> None:
+    c = core()
+    request = pack(M.MAVLink_mission_request_list_message(1, 1, 0))
+
+    def broken(self: Framer, data: bytes, final: bool = False) -> list[bytes]:
+        raise RuntimeError("a framer bug")
+
+    with monkeypatch.context() as patched:
+        patched.setattr(Framer, "feed", broken)
+        c.receive(PEER, request, 0.0, datagram=False)
+    assert (c.stats.framer_errors, c.stats.handler_errors) == (1, 0)
+    assert not no_errors(c)
+    c.receive(PEER, request, 0.1, datagram=False)  # a fresh framer takes the next bytes
+    assert any(M.MAVLink(None).decode(bytearray(b)).get_type() == "MISSION_COUNT" for _, b in c.tick(0.1))
+    assert c.stats.framer_errors == 1
 
 
 @FUZZ

@@ -241,7 +241,7 @@ def test_garbage_does_not_crash(transport: str) -> None:
         sock.close()
         assert got
         assert s.running and s.error is None
-        assert s.call(lambda core: core.stats.handler_errors) == 0
+        assert s.call(lambda core: (core.stats.handler_errors, core.stats.framer_errors)) == (0, 0)
 
 
 def test_lossy_link_upload_still_succeeds() -> None:
