@@ -205,8 +205,11 @@ def test_rejected_upload_says_the_previous_mission_stays(px4):
 
 
 def test_clear_and_set_current(px4):
+    fence = tuple(MissionItem(command=5001, frame=5, param1=3, x=x, y=y) for x, y in ((0, 0), (10, 0), (0, 10)))
+    rally = (MissionItem(command=5100, frame=6, x=5, y=5, z=30.0),)
     with connect(px4) as b:
-        b.upload(Mission(items=mission(6), firmware=Firmware.PX4), verify=False)
+        b.upload(Mission(items=mission(6), fence=fence, rally=rally, firmware=Firmware.PX4), verify=False)
+        assert [len(px4.vehicle.stored[mt]) for mt in (0, 1, 2)] == [6, 3, 1]  # something to clear, of every type
         b.set_current(4)
         assert px4.vehicle.current == 4
         b.clear()

@@ -89,13 +89,24 @@ def test_rejected_upload_keeps_the_previous_mission(vehicle):
         b.verify(plan)
 
 
-def test_clear_and_set_current(vehicle):
-    s, _ = vehicle
+@pytest.mark.parametrize("cleared", list(MissionType), ids=lambda t: t.name.lower())
+def test_clear_and_set_current(vehicle, cleared):
+    s, firmware = vehicle
+    v = s.vehicle(1)
     with Bridge.connect(s.connect_url, timeout_s=10) as b:
         b.upload(ardupilot_mission(6))
+        held = {mt: v.mission(int(mt)) for mt in MissionType}
+        assert [len(held[mt]) for mt in MissionType] == [6 if firmware == "ardupilot" else 5, 4, 1]
         b.set_current(3)
-        b.clear()
-        assert b.download(tuple(MissionType)).fence == ()
+        assert v.current_seq == 3 and b.latest("MISSION_CURRENT").seq == 3
+        b.clear(cleared)
+        back = b.download(tuple(MissionType))
+    # ArduPilot keeps its home at seq 0 through a clear; PX4 keeps nothing.
+    empty = held[MissionType.MISSION][:1] if cleared is MissionType.MISSION and firmware == "ardupilot" else []
+    for mt in MissionType:
+        assert v.mission(int(mt)) == (empty if mt is cleared else held[mt]), mt.name
+    by_type = {MissionType.MISSION: back.items, MissionType.FENCE: back.fence, MissionType.RALLY: back.rally}
+    assert [len(by_type[mt]) for mt in MissionType] == [len(v.mission(int(mt))) for mt in MissionType]
 
 
 @pytest.mark.parametrize("firmware", ["ardupilot", "px4"])
