@@ -8,7 +8,9 @@ one QGC MockLink failure mode or ArduPilot autotest (GCSMission, GCSFence,
 GCSRally) case a row. Each row states how the bridge must end (a result, or
 success), what the vehicle must hold afterwards (the old plan or the new one:
 nothing lost, nothing half-written), and a time budget derived from the
-bridge's timeouts: no hang.
+bridge's timeouts. The test allows a multiple of the budget (no hang, even on a
+loaded machine); ``python bench/catalogue.py`` times every row against the
+budget itself.
 
 VEHICLE: a raw pymavlink ground station against the bundled simulator. Cases
 the simulator's own tests already prove are listed with the test that does
@@ -42,7 +44,7 @@ TIMEOUT_S, ITEM_TIMEOUT_S, RETRIES = 0.3, 0.1, 3
 OPTIONS = dict(transfer_timeout_s=TIMEOUT_S, item_timeout_s=ITEM_TIMEOUT_S, retries=RETRIES)
 COUNT_GIVE_UP_S = (RETRIES + 1) * TIMEOUT_S  # no answer to MISSION_COUNT / REQUEST_LIST at all
 ITEM_GIVE_UP_S = (RETRIES + 1) * ITEM_TIMEOUT_S  # no answer while items flow
-SLACK_S = 0.5  # scheduling on a shared 2-core machine
+HANG_FACTOR = 5  # the tests' limit, as a multiple of a row's budget (the budget itself is benchmarked)
 
 
 def wp(i: int, alt_m: float = 30.0) -> MissionItem:
@@ -61,11 +63,11 @@ class GroundCase:
     op: str = "upload"  # or "download"
     result: MissionResult | None = None  # None: success
     holds: str = "old"  # what the vehicle holds after an upload: "old" or "new"
-    budget_s: float = 1.0  # on top of SLACK_S
+    budget_s: float = 1.0  # what the bridge's timeouts allow, plus scheduling; no hang beyond
     note: str = ""
 
 
-
+# fmt: off
 GROUND = [
     # -- upload -------------------------------------------------------------------------
     GroundCase("count-first-response-lost", "MockLink FailWriteMissionCountFirstResponse",
@@ -143,12 +145,20 @@ GROUND = [
                note="ArduPilot's INVALID_SEQUENCE NACKs of an upload can arrive during the read-back that follows: "
                     "a download takes it for a stale NACK and keeps asking"),
 ]
+# fmt: on
 
 
-@pytest.mark.parametrize("case", GROUND, ids=[c.id for c in GROUND])
-def test_ground_side(case: GroundCase) -> None:
-    with ScriptedVehicle(case.script, plans={0: OLD}) as vehicle, \
-            Bridge.connect(vehicle.url, timeout_s=3.0, **OPTIONS) as bridge:
+@dataclass(frozen=True)
+class GroundRun:
+    elapsed_s: float  # wall time of the bridge's call
+    error: MissionTransferError | None
+    got: tuple[MissionItem, ...] | None  # what a download returned
+    held: list[MissionItem]  # what the vehicle holds afterwards
+
+
+def run_ground_case(case: GroundCase) -> GroundRun:
+    """One row against a fresh scripted vehicle (also what bench/catalogue.py times)."""
+    with ScriptedVehicle(case.script, plans={0: OLD}) as vehicle, Bridge.connect(vehicle.url, timeout_s=3.0, **OPTIONS) as bridge:
         t0 = time.monotonic()
         error: MissionTransferError | None = None
         got = None
@@ -159,20 +169,28 @@ def test_ground_side(case: GroundCase) -> None:
                 got = bridge.download_items(MissionType.MISSION)
         except MissionTransferError as exc:
             error = exc
-        elapsed_s = time.monotonic() - t0
-        assert elapsed_s <= case.budget_s + SLACK_S, f"took {elapsed_s:.2f} s, budget {case.budget_s:.2f} s"
-        if case.result is None:
-            assert error is None, f"expected success, got {error}"
-        else:
-            assert error is not None and error.result is case.result, f"expected {case.result.name}, got {error!r}"
-            assert str(error) and "\n" not in str(error)
-        if case.op == "upload":
-            assert vehicle.plan(0) == (NEW if case.holds == "new" else OLD)
-            if error is not None:
-                # Nothing passes silently: the message says what the vehicle holds now.
-                assert "the vehicle" in str(error)
-        else:
-            assert (got == tuple(OLD)) if error is None else got is None
+        return GroundRun(time.monotonic() - t0, error, got, vehicle.plan(0))
+
+
+@pytest.mark.parametrize("case", GROUND, ids=[c.id for c in GROUND])
+def test_ground_side(case: GroundCase) -> None:
+    run = run_ground_case(case)
+    # No hang: a generous multiple of the row's budget, so that a loaded machine
+    # cannot fail it; whether the budget itself is kept is measured by bench/catalogue.py.
+    assert run.elapsed_s <= HANG_FACTOR * case.budget_s, f"took {run.elapsed_s:.2f} s, budget {case.budget_s:.2f} s"
+    error = run.error
+    if case.result is None:
+        assert error is None, f"expected success, got {error}"
+    else:
+        assert error is not None and error.result is case.result, f"expected {case.result.name}, got {error!r}"
+        assert str(error) and "\n" not in str(error)
+    if case.op == "upload":
+        assert run.held == (NEW if case.holds == "new" else OLD)
+        if error is not None:
+            # Nothing passes silently: the message says what the vehicle holds now.
+            assert "the vehicle" in str(error)
+    else:
+        assert (run.got == tuple(OLD)) if error is None else run.got is None
 
 
 # -- vehicle side --------------------------------------------------------------------------

@@ -5,15 +5,15 @@ from __future__ import annotations
 import math
 import os
 import socket
-import time
 from collections.abc import Iterator
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
-from sim_helpers import HOME, Station, fence_items, item, square_mission
+from sim_helpers import HOME, Station, fence_items, item, square_mission, to_msg
 
-from sim import MissionType, Simulator, SimulatorConfig
+from sim import MissionType, Simulator, SimulatorConfig, SimulatorCore
 from sim.codec import extension_fields
+from sim.server import TICK_S
 
 M = mavlink
 KEY = bytes(range(100, 132))
@@ -144,26 +144,69 @@ def test_arm_auto_fly_land(firmware: str, vehicle_type: str, listen: str) -> Non
         assert current.seq == len(items) - 1
 
 
-def test_speedup_flies_twenty_waypoints_in_seconds() -> None:
+class CoreStation:
+    """A ground station wired straight to a SimulatorCore, on a fake wall clock."""
+
+    PEER = ("udp", ("127.0.0.1", 45000))
+
+    def __init__(self, core: SimulatorCore) -> None:
+        self.core = core
+        self.now_s = 0.0
+        self._mav = M.MAVLink(None, 255, 190)
+        self._parser = M.MAVLink(None)
+
+    def send(self, msg: object) -> None:
+        self.core.receive(self.PEER, msg.pack(self._mav), self.now_s)  # type: ignore[attr-defined]
+        self._mav.seq = (self._mav.seq + 1) % 256
+
+    def tick(self, wall_s: float = TICK_S) -> list:
+        self.now_s += wall_s
+        return [self._parser.decode(bytearray(data)) for peer, data in self.core.tick(self.now_s) if peer == self.PEER]
+
+    def upload(self, items: list) -> int:
+        self.send(M.MAVLink_mission_count_message(1, 1, len(items), 0))
+        for _ in range(10 * len(items)):
+            for msg in self.tick():
+                if msg.get_type() == "MISSION_ACK":
+                    return msg.type
+                if msg.get_type() in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+                    self.send(to_msg(items[msg.seq]))
+        raise AssertionError("the upload did not end")
+
+    def command(self, command: int, *params: float, patience_s: float = 60.0) -> None:
+        """Send until ACCEPTED, one fake second apart (a vehicle may refuse to arm while it boots)."""
+        for _ in range(int(patience_s)):
+            self.send(M.MAVLink_command_long_message(1, 1, command, 0, *params, *[0] * (7 - len(params))))
+            acks = [m for m in self.tick() if m.get_type() == "COMMAND_ACK" and m.command == command]
+            if acks and acks[-1].result == M.MAV_RESULT_ACCEPTED:
+                return
+            self.tick(1.0)
+        raise AssertionError(f"command {command} never accepted")
+
+
+def test_speedup_flies_twenty_waypoints_at_the_asked_rate() -> None:
+    """Simulated time runs at speed-up x wall time (a fake wall clock here: whether a
+    real machine keeps up is a benchmark, bench/sim.py)."""
     lat0, lon0, _ = HOME
     items = [item(0, lat0, lon0, 0, frame=M.MAV_FRAME_GLOBAL), item(1, 0, 0, 30, command=M.MAV_CMD_NAV_TAKEOFF)]
     for k in range(20):  # a zig-zag, 100 m legs
         items.append(item(len(items), lat0 + 0.0009 * (k % 2), lon0 + 0.0011 * (k // 2), 30))
     items.append(item(len(items), 0, 0, 0, command=M.MAV_CMD_NAV_RETURN_TO_LAUNCH))
-    with Simulator(config(speedup=100)) as s, Station(s.connect_url) as gcs:
-        gcs.hello()
-        gcs.upload(items)
-        gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-        t0, sim0 = time.monotonic(), s.sim_time_s
-        gcs.command(M.MAV_CMD_MISSION_START)
-        v = s.vehicle()
-        while v.armed and time.monotonic() - t0 < 30:
-            time.sleep(0.05)
-        wall, flown = time.monotonic() - t0, s.sim_time_s - sim0
-    assert v.mission_complete and not v.armed
+    core = SimulatorCore(config(speedup=100))
+    gcs = CoreStation(core)
+    gcs.tick()
+    assert gcs.upload(items) == M.MAV_MISSION_ACCEPTED
+    gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    ap = core.autopilots[1]
+    wall0, sim0 = gcs.now_s, core.sim_time_s
+    gcs.command(M.MAV_CMD_MISSION_START)
+    while ap.armed and gcs.now_s - wall0 < 60:
+        gcs.tick()
+    wall, flown = gcs.now_s - wall0, core.sim_time_s - sim0
+    assert ap.mission_complete and not ap.armed and ap.vehicle.landed
     assert flown > 200  # more than 2 km of legs at 10 m/s
-    assert wall < 10.0
-    assert flown / wall > 30  # 100 asked; a busy shared machine may not give it all
+    assert flown / wall == pytest.approx(100, rel=0.01)  # every step the clock owed, none more
+    assert not core.behind
 
 
 def test_several_vehicles_on_one_link() -> None:
