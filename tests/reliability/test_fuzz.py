@@ -11,7 +11,8 @@ its type) in every state of every transfer, and, over a real UDP link, random
 bytes, mutated frames and other systems' messages before and during transfers,
 which must still end with exactly the vehicle's items. The simulator's receive
 path is fuzzed in tests/sim/test_sim_fuzz.py (no exception escapes); here:
-garbage from another station leaves its stored plans untouched.
+valid frames from ground stations that abuse the mission protocol leave its
+stored plans untouched.
 """
 
 from __future__ import annotations
@@ -348,26 +349,124 @@ def test_bridge_ignores_what_does_not_come_from_its_vehicle(link, noise: list[by
     assert (bridge.target_system, bridge.target_component) == target and bridge.armed == armed
 
 
-# -- the simulator's stored plans under garbage -----------------------------------------
+# -- the simulator's stored plans under protocol abuse ----------------------------------
+
+# Ground stations as the simulator sees them (system, component): none of them is its own voice.
+STATIONS = [(255, 190), (254, 190), (1, 190), (250, 0)]
+HOME_X, HOME_Y = -353632620, 1491652370
+# One field of an item changed into something a vehicle must refuse.
+BAD_FIELDS = [dict(x=910000000), dict(y=1810000000), dict(z=math.nan), dict(command=31999), dict(frame=1)]
+
+
+def _sim_item(seq: int, mission_type: int, count: int, **change):
+    """A valid item of its plan type; a fence polygon vertex states ``count`` vertices."""
+    f = dict(frame=6, command=16, param1=0.0, x=HOME_X + 900 * seq, y=HOME_Y + 700 * seq, z=30.0)
+    if mission_type == MissionType.FENCE:
+        f.update(frame=5, command=5001, param1=float(count), z=0.0)
+    elif mission_type == MissionType.RALLY:
+        f.update(command=5100)
+    f.update(change)
+    return M.MAVLink_mission_item_int_message(1, 1, seq, f["frame"], f["command"], 0, 1, f["param1"], 0.0, 0.0, 0.0,
+                                              f["x"], f["y"], f["z"], mission_type)
+
+
+def _cancels() -> list:
+    """A station's error ACK for each plan type: whatever it had begun is over."""
+    return [M.MAVLink_mission_ack_message(1, 1, M.MAV_MISSION_OPERATION_CANCELLED, mt) for mt in MissionType]
+
+
+@st.composite
+def abused_upload(draw):
+    """One station's upload that must not change a stored plan: (station, messages).
+
+    It starts from the station's cancels, so that no upload it began before can be
+    completed by these items; other stations' uploads may still be open (DENIED)."""
+    station = draw(st.sampled_from(STATIONS))
+    mt = draw(st.sampled_from(list(MissionType)))
+    n = draw(st.integers(1, 5))
+    kind = draw(st.sampled_from(["cut-short", "recount", "over-capacity", "other-type", "seq-out-of-range", "bad-item"]))
+    count = lambda c: M.MAVLink_mission_count_message(1, 1, c, mt)  # noqa: E731
+    some = lambda c: [_sim_item(seq, mt, c) for seq in range(draw(st.integers(0, c - 1)))]  # noqa: E731
+    msgs = _cancels() + [count(n)]
+    if kind == "cut-short":
+        msgs += some(n)
+    elif kind == "recount":  # a second COUNT, then again fewer items than it says
+        m = draw(st.integers(1, 5))
+        msgs += some(n) + [count(m)] + some(m)
+    elif kind == "over-capacity":  # NO_SPACE, then items nobody asked for
+        msgs = _cancels() + [count(draw(st.integers(651, 65535)))] + [_sim_item(seq, mt, n) for seq in range(n)]
+    elif kind == "other-type":  # every item, but of another plan type
+        other = draw(st.sampled_from([t for t in MissionType if t != mt]))
+        msgs += [_sim_item(seq, other, n) for seq in range(n)]
+    elif kind == "seq-out-of-range":
+        msgs += some(n) + [_sim_item(draw(st.sampled_from([n, n + 1, 255, 65535])), mt, n)]
+    else:  # all items, one of them refused
+        bad = draw(st.integers(0, n - 1))
+        change = draw(st.sampled_from(BAD_FIELDS if mt != MissionType.FENCE else [*BAD_FIELDS, dict(param1=n + 1.0)]))
+        msgs += [_sim_item(seq, mt, n, **(change if seq == bad else {})) for seq in range(n)]
+    return station, msgs
+
+
+SIM_FENCE = [MissionItem(command=5001, frame=5, param1=3, x=HOME_X + dx, y=HOME_Y + dy)
+             for dx, dy in ((0, 0), (20000, 0), (0, 20000))]
+SIM_RALLY = [MissionItem(command=5100, frame=6, x=HOME_X + 5000, y=HOME_Y, z=40.0)]
 
 
 @pytest.fixture(scope="module")
 def sim():
+    """The PX4 flavour, whose uploads are atomic (ArduPilot writes items through as they come)."""
     from sim import Simulator, SimulatorConfig
 
-    with Simulator(SimulatorConfig(listen="udpin:127.0.0.1:0")) as s:
+    with Simulator(SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="px4")) as s:
         with Bridge.connect(s.connect_url, timeout_s=3.0) as bridge:
-            bridge.upload_items(MissionType.MISSION, [MissionItem(command=16, frame=0)] + ITEMS)
+            bridge.upload_items(MissionType.MISSION, ITEMS)
+            bridge.upload_items(MissionType.FENCE, SIM_FENCE)
+            bridge.upload_items(MissionType.RALLY, SIM_RALLY)
         yield s
 
 
+def _handled_everything(sock: socket.socket, address, codec) -> None:
+    """A round trip behind everything sent: the simulator takes one peer's datagrams in
+    order, so its answer to this request proves it has handled all that came before."""
+    ask = M.MAVLink_command_long_message(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                                         0, 0, 0, 0, 0, 0)
+    parser = M.MAVLink(None)
+    for _ in range(5):  # a datagram lost on a crowded loopback is sent again
+        sock.sendto(ask.pack(codec), address)
+        end = time.monotonic() + 5.0
+        while (left := end - time.monotonic()) > 0:
+            sock.settimeout(left)
+            try:
+                data = sock.recv(65536)
+            except TimeoutError:
+                break
+            for msg in parser.parse_buffer(data) or []:
+                if msg.get_type() == "COMMAND_ACK" and msg.command == M.MAV_CMD_REQUEST_MESSAGE:
+                    return
+    raise AssertionError("the simulator never answered the round trip")
+
+
 @FEW
-@given(st.lists(st.one_of(st.binary(min_size=1, max_size=80), mutated_frame()), min_size=1, max_size=20))
-def test_garbage_leaves_the_simulators_plans_alone(sim, noise: list[bytes]) -> None:
-    before = sim.vehicle().mission(0)
+@given(st.lists(abused_upload(), min_size=1, max_size=6))
+def test_protocol_abuse_leaves_the_simulators_plans_alone(sim, uploads) -> None:
+    """Valid frames from real ground-station ids: uploads cut short, counted again,
+    over capacity, with items of another plan type, past the count, or with one bad
+    item. None of them may change a stored plan."""
+    v = sim.vehicle()
+    before = {mt: v.mission(mt) for mt in MissionType}
+    assert all(before.values())
+    codecs = {st_: M.MAVLink(None, *st_) for st_ in STATIONS}
+    handled = sim.call(lambda core: core.stats.messages)
+    sent = 0
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
-        for data in noise:
-            s.sendto(data, sim.address)
-    time.sleep(0.02)
-    assert sim.vehicle().mission(0) == before and sim.running and sim.error is None
+        for station, msgs in [*uploads, *((st_, _cancels()) for st_ in STATIONS)]:
+            for msg in msgs:
+                s.sendto(msg.pack(codecs[station]), sim.address)
+                codecs[station].seq = (codecs[station].seq + 1) % 256
+                sent += 1
+        _handled_everything(s, sim.address, codecs[STATIONS[0]])
+    assert sim.call(lambda core: core.stats.messages) - handled >= sent  # every frame was decoded and handled
+    assert {mt: v.mission(mt) for mt in MissionType} == before
+    assert sim.running and sim.error is None
+    assert sim.call(lambda core: (core.stats.handler_errors, core.stats.framer_errors)) == (0, 0)
