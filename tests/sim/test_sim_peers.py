@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import math
 import os
 import queue
 import shutil
+import socket
 import subprocess
 import sys
 import threading
@@ -39,7 +41,7 @@ WAYPOINTS = """QGC WPL 110
 class Console:
     """MAVProxy on a pipe: send a command once the previous step has printed what it waits for."""
 
-    def __init__(self, url: str, state_dir: Path) -> None:
+    def __init__(self, url: str, state_dir: Path, modules: str = "wp,log") -> None:
         exe = _mavproxy()
         assert exe is not None
         self.proc = subprocess.Popen(
@@ -48,7 +50,7 @@ class Console:
                 f"--master={url}",
                 "--source-system=255",
                 "--source-component=190",
-                "--default-modules=wp,log",
+                f"--default-modules={modules}",
                 f"--state-basedir={state_dir}",
                 "--nodtr",
                 "--mav20",
@@ -68,6 +70,11 @@ class Console:
         self._seen = 0
 
     def expect(self, text: str, timeout: float = 20.0) -> None:
+        if not self.wait_for(text, timeout):
+            raise AssertionError(f"MAVProxy never printed {text!r}; it said:\n{self.output[-2000:]}")
+
+    def wait_for(self, text: str, timeout: float) -> bool:
+        """True once MAVProxy has printed ``text`` (after what earlier waits consumed)."""
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             try:
@@ -77,8 +84,8 @@ class Console:
             at = self.output.find(text, self._seen)
             if at >= 0:
                 self._seen = at + len(text)
-                return
-        raise AssertionError(f"MAVProxy never printed {text!r}; it said:\n{self.output[-2000:]}")
+                return True
+        return False
 
     def send(self, line: str) -> None:
         assert self.proc.stdin is not None
@@ -120,11 +127,67 @@ def test_mavproxy_loads_a_mission_and_lists_it_back_identical(tmp_path: Path, fi
     assert len(stored) == 7 and stored[3].z == 25.5 and stored[5].command == 19
 
 
+def _wpl(items: list) -> str:
+    """QGC WPL 110, as MAVProxy reads it."""
+    lines = ["QGC WPL 110"]
+    for it in items:
+        x, y = (it.x / 1e7, it.y / 1e7) if it.frame not in (M.MAV_FRAME_MISSION,) else (0.0, 0.0)
+        cells = [it.seq, int(it.seq == 0), it.frame, it.command, it.param1, it.param2, it.param3, it.param4, x, y, it.z, 1]
+        lines.append("\t".join(str(c) if isinstance(c, int) else f"{c:.7f}" for c in cells))
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.skipif(_mavproxy() is None, reason="MAVProxy is not installed")
+def test_mavproxy_flies_a_mission_to_landing(tmp_path: Path) -> None:
+    """As a MAVProxy user flies an ArduCopter: load, GUIDED, arm (again while the
+    vehicle refuses, as during its boot), take off, AUTO, and wait for the landing."""
+    items = square_mission(4, side_m=60.0)
+    source = tmp_path / "square.waypoints"
+    source.write_text(_wpl(items))
+    # The simulator boots once MAVProxy waits for it, without a GPS fix for its
+    # first 60 simulated seconds (3 s here): arms sent before that are refused.
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    console = Console(f"udpout:127.0.0.1:{port}", tmp_path, modules="wp,log,mode,arm,cmdlong")
+    console.expect("Waiting for heartbeat")
+    config = SimulatorConfig(listen=f"udpin:127.0.0.1:{port}", home=HOME, speedup=20, gps_fix_after_s=60.0)
+    with Simulator(config) as sim:
+        v = sim.vehicle()
+        try:
+            console.expect("Detected vehicle")
+            console.send(f"wp load {source}")
+            console.expect(f"Sent all {len(items)} waypoints")
+            console.expect("Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
+            console.send("mode guided")
+            console.expect("Mode GUIDED")
+            for _ in range(30):  # a vehicle that is still booting refuses to arm: try again, as a user does
+                console.send("arm throttle")
+                if console.wait_for("\nARMED", timeout=2.0):
+                    break
+            else:
+                raise AssertionError(f"MAVProxy never reported the vehicle armed; it said:\n{console.output[-2000:]}")
+            console.send("takeoff 20")
+            console.expect("Got COMMAND_ACK: NAV_TAKEOFF: ACCEPTED")
+            console.send("mode auto")
+            console.expect("Mode AUTO")
+            console.expect("DISARMED", timeout=120.0)
+        finally:
+            console.close()
+        track, landed, armed, complete = v.track, v.landed, v.armed, v.mission_complete
+    assert landed and not armed and complete
+    assert max(p.alt_m for p in track) == pytest.approx(20.0, abs=3.0)
+    for it in items[2:-1]:  # every waypoint was flown over, within a few metres
+        assert min(math.hypot((p.lat_deg - it.x / 1e7) * 111e3, (p.lon_deg - it.y / 1e7) * 91e3) for p in track) < 5.0
+    end = track[-1]
+    assert math.hypot((end.lat_deg - HOME[0]) * 111e3, (end.lon_deg - HOME[1]) * 91e3) < 5.0 and end.alt_m < 1.0
+
+
 @pytest.mark.parametrize("firmware", ["ardupilot", "px4"])
 def test_mavsdk_uploads_downloads_arms_and_flies(firmware: str) -> None:
     pytest.importorskip("mavsdk")
     from mavsdk import ComponentType, Configuration, Mavsdk
-    from mavsdk.plugins.action import Action
+    from mavsdk.plugins.action import Action, ActionError
     from mavsdk.plugins.mission_raw import MissionItem as RawItem
     from mavsdk.plugins.mission_raw import MissionRaw
 
@@ -149,7 +212,8 @@ def test_mavsdk_uploads_downloads_arms_and_flies(firmware: str) -> None:
     box = [(HOME[0] + 0.002, HOME[1]), (HOME[0] + 0.003, HOME[1]), (HOME[0] + 0.003, HOME[1] + 0.001)]
     fence = fence_items([box])
     rally = [item(0, HOME[0] + 0.0005, HOME[1], 30.0, command=M.MAV_CMD_NAV_RALLY_POINT, mission_type=MissionType.RALLY)]
-    config = SimulatorConfig(listen="udpin:127.0.0.1:0", home=HOME, firmware=firmware, speedup=50)
+    # No GPS fix for the first 50 simulated seconds (1 s here): an early arm is refused.
+    config = SimulatorConfig(listen="udpin:127.0.0.1:0", home=HOME, firmware=firmware, speedup=50, gps_fix_after_s=50.0)
     with Simulator(config) as sim:
         sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
         try:
@@ -170,7 +234,15 @@ def test_mavsdk_uploads_downloads_arms_and_flies(firmware: str) -> None:
             back = mission_raw.download_mission()
             assert [(b.seq, b.command, b.x, b.y, b.z) for b in back][1:] == [(i.seq, i.command, i.x, i.y, i.z) for i in items][1:]
 
-            action.arm()
+            end = time.monotonic() + 60
+            while True:  # a vehicle that is still booting refuses to arm: try again, as a user does
+                try:
+                    action.arm()
+                    break
+                except ActionError:
+                    if time.monotonic() > end:
+                        raise
+                    time.sleep(0.5)
             mission_raw.start_mission()
             end = time.monotonic() + 30
             while not mission_raw.is_mission_finished() and time.monotonic() < end:
