@@ -17,6 +17,8 @@ stored plans untouched.
 
 from __future__ import annotations
 
+import functools
+import io
 import json
 import math
 import socket
@@ -179,15 +181,51 @@ def test_mission_file_reader(text: str) -> None:
         _clean(load_mission, path)
 
 
-@FUZZ
-@given(st.binary(max_size=300), st.sampled_from([".map", ".txt", ".pgm"]))
-def test_map_readers(data: bytes, suffix: str) -> None:
+def _read_map(data: bytes, suffix: str) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / f"m{suffix}"
         path.write_bytes(data)
         grid = _clean(load_map_file, path)
         if grid is not None:
             assert grid.free.ndim == 2 and grid.free.size > 0
+
+
+@FUZZ
+@given(st.binary(max_size=300), st.sampled_from([".map", ".txt", ".pgm", ".png"]))
+def test_map_readers(data: bytes, suffix: str) -> None:
+    _read_map(data, suffix)
+
+
+@functools.cache
+def _small_png() -> bytes:
+    import matplotlib.image as mpimg
+
+    buf = io.BytesIO()
+    mpimg.imsave(buf, [[0.0, 1.0, 1.0], [1.0, 0.0, 1.0]], format="png", cmap="gray")
+    return buf.getvalue()
+
+
+@st.composite
+def mutated_png(draw) -> bytes:
+    data = bytearray(_small_png())
+    for _ in range(draw(st.integers(1, 4))):
+        at = draw(st.integers(0, len(data) - 1))
+        op = draw(st.sampled_from(["flip", "cut", "insert"]))
+        if op == "flip":
+            data[at] ^= 1 << draw(st.integers(0, 7))
+        elif op == "cut":
+            del data[at:]
+        else:
+            data[at:at] = draw(st.binary(min_size=1, max_size=8))
+        if not data:
+            break
+    return bytes(data)
+
+
+@FUZZ
+@given(mutated_png())
+def test_png_map_reader(data: bytes) -> None:
+    _read_map(data, ".png")
 
 
 ROWS = st.lists(st.one_of(st.text(alphabet=".#G@01 x", max_size=6),

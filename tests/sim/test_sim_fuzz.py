@@ -17,10 +17,12 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from sim_helpers import count_msg, square_mission, to_msg
 
 from sim import MissionItem, SimulatorConfig, SimulatorCore
+from sim.__main__ import UsageError, build_parser, config_from_args
 from sim.autopilot import Autopilot, AutopilotConfig
 from sim.codec import Framer
 from sim.items import Source
 from sim.missions import MISSION_COMMANDS
+from sim.signing import SigningKeyError, parse_key
 
 M = mavlink
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -267,3 +269,39 @@ def test_every_mission_item_with_wild_parameters_flies(command: int, params: lis
     for k in range(600):
         out += ap.step(0.2) + ap.poll(k * 0.02)
     packable(out)
+
+
+SIM_ARGS = st.lists(
+    st.one_of(
+        st.sampled_from(
+            ["--listen", "udpin:127.0.0.1:0", "tcpin:localhost:99999", "udpout:256.0.0.1:5", "serial:/dev/x", "udp:", "--home",
+             "-35,149,584", "91,0,0", "nan,1,2", "1,2", "--speedup", "0", "20000", "1e400", "nan", "--sysid", "0", "256",
+             "--vehicles", "300", "--drop", "1.5", "-0.1", "--baud", "-1", "--max-items", "70000", "--gps-delay", "-1",
+             "--telemetry-max-hz", "0", "--firmware", "px4", "apm", "--type", "plane", "--signing-key", "/nonexistent",
+             "--seed", "x", "--allow-remote", "-x", "--"]
+        ),
+        st.text(max_size=12),
+    ),
+    max_size=8,
+)  # fmt: skip
+
+
+@FUZZ
+@given(SIM_ARGS)
+def test_the_simulators_command_line(argv: list[str]) -> None:
+    """bcaca-sim's arguments become a config or one of the errors its main turns into one line."""
+    try:
+        config_from_args(build_parser().parse_args(argv))
+    except (UsageError, ValueError, SigningKeyError) as exc:
+        assert str(exc) and "\n" not in str(exc)
+
+
+@FUZZ
+@given(st.one_of(st.text(max_size=80), st.text(alphabet="0123456789abcdefABCDEF \n", min_size=60, max_size=70)))
+def test_the_simulators_key_parser(text: str) -> None:
+    try:
+        key = parse_key(text)
+    except SigningKeyError as exc:
+        assert "\n" not in str(exc)
+    else:
+        assert len(key) == 32
