@@ -92,14 +92,20 @@ def test_relay_drops_duplicates_and_counts_resends_each_way() -> None:
         packet = mavlink.MAVLink_mission_request_int_message(1, 1, 7, 0).pack(mavlink.MAVLink(None, 255, 190))
         for _ in range(200):
             gcs.sendto(packet, ("127.0.0.1", port))
-        time.sleep(0.2)
+        # Wait for the relay to have taken and passed on everything (no fixed sleep:
+        # a loaded machine may run its thread late), then for every delivered copy.
+        end = time.monotonic() + 30.0
+        while relay.up.sent < 200 and time.monotonic() < end:
+            time.sleep(0.01)
+        assert relay.drain(timeout_s=30.0)
         got = 0
-        while True:
-            try:
-                echo.recvfrom(100)
-                got += 1
-            except TimeoutError:
-                break
+        echo.settimeout(5.0)
+        while got < relay.up.delivered:
+            echo.recvfrom(100)
+            got += 1
+        echo.settimeout(0.05)
+        with pytest.raises(TimeoutError):  # and nothing more
+            echo.recvfrom(100)
         gcs.close()
         assert relay.up.sent == 200 and relay.mark() == 199  # the same request again and again
         assert 60 < relay.up.dropped < 140 and relay.up.duplicated > 20
