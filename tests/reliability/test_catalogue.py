@@ -236,6 +236,11 @@ class Gcs:
             self.send(self.item(msg.seq, items[msg.seq]))
         raise AssertionError("upload did not end")
 
+    def drain(self) -> None:
+        """Read away everything that has arrived so far."""
+        while self.conn.recv_match(blocking=False) is not None:
+            pass
+
     def close(self) -> None:
         self.conn.close()
 
@@ -290,9 +295,10 @@ def _bridge_is_denied_while_another_gcs_uploads(sim, gcs: Gcs) -> None:
 def _reboot_mid_upload(sim, gcs: Gcs) -> None:
     gcs.send(M.MAVLink_mission_count_message(1, 1, len(NEW), 0))
     gcs.recv("MISSION_REQUEST_INT", seq=0)
-    sim.reboot(downtime_s=0.5)  # heartbeats stop, the transfer is lost, stored plans survive
-    assert gcs.recv("HEARTBEAT", timeout_s=0.3) is None
-    assert gcs.recv("HEARTBEAT", timeout_s=2.0) is not None
+    sim.reboot(downtime_s=3.0)  # heartbeats stop, the transfer is lost, stored plans survive
+    gcs.drain()  # what the vehicle sent before it went down
+    assert gcs.recv("HEARTBEAT", timeout_s=1.0) is None  # silent for a third of its downtime, however late we look
+    assert gcs.recv("HEARTBEAT", timeout_s=10.0) is not None
     gcs.send(gcs.item(0, NEW[0]))
     assert gcs.recv("MISSION_REQUEST_INT", timeout_s=0.5) is None  # no upload survives a reboot
     assert _plan(sim)[1:] == OLD[1:]
