@@ -1,4 +1,5 @@
-"""Bayesian cellular ant colony algorithm (BCACA).
+"""Bayesian cellular ant colony algorithm (BCACA): the paper's algorithm as
+written (planner ``bcaca-paper``) and the oracle-guided colony (``bcaca-guided``).
 
 After "Cellular Ant Colony Algorithm Using Bayesian Posterior Probability for
 UAV Path Planning" (the paper in the project's seed material), written out in
@@ -15,10 +16,17 @@ DESIGN.md. Per move of an ant at cell n with heading h:
 8. after each round, along the round's best path:
    tau = (1 - r) tau + r Q / d, Q = m                                 (eqs. 13-14)
 
-Mode "paper" does exactly that. Mode "default" keeps the structure (sector
+Mode "paper" does exactly that. Mode "guided" keeps the structure (sector
 prediction, obstacle terms, pheromone prior, Bayesian posterior, pheromone
-update) and changes what the benchmark (bench/planners.py) shows to be
-needed; each change is marked "Default mode:" below with what it fixes.
+update) but hands the ants an oracle: the exact cost-to-go of every
+(cell, heading) state under the move rules (exact.py), computed over the
+whole map before any ant walks. Dead-end pruning and the goal term come from
+it, and the ants' best path goes through an exact corridor search. A greedy
+walk downhill on that cost-to-go is already an optimal path, so this colony
+measures the oracle more than the ants; it is kept as a reference for what
+the paper's structure does with perfect knowledge. The default planner
+``bcaca`` (colony.py) uses only what the paper gives an ant. Each change of
+the guided mode is marked "Guided mode:" below.
 
 Everything that does not depend on the ant (sector obstacle counts and
 distances per cell and direction, goal terms, the likelihood of every
@@ -30,7 +38,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
@@ -52,74 +60,17 @@ from bcaca_mav.planning.moves import (
 )
 from bcaca_mav.planning.params import BcacaParams
 from bcaca_mav.planning.result import PlanResult
+from bcaca_mav.planning.sector import obstacle_terms, shift_to_move
 
-#: Default mode: width of the goal term f1 = exp(-regret / T), in cells of
+#: Guided mode: width of the goal term f1 = exp(-regret / T), in cells of
 #: detour. With a1 = 1/3, f1^a1 makes a move that costs one cell more than the
 #: best one ~7x less likely (exp(-2)); measured on the bundled maps, a flatter
 #: term (T = 0.5) loses ants to the 1000-move limit and a steeper one explores less.
 GOAL_TEMPERATURE_CELLS = 1 / 6
 #: Offsets of the absorbing states after the last real state.
 _ARRIVED, _BACK, _STUCK = 0, 1, 2
-#: Default mode: max-min pheromone bounds, as a ratio tau_max / tau_min.
+#: Guided mode: max-min pheromone bounds, as a ratio tau_max / tau_min.
 PHEROMONE_RANGE = 20.0
-
-
-@dataclass(frozen=True)
-class SectorTerms:
-    """Obstacle terms of the prediction sector, per candidate cell and move.
-
-    count[r, c, k]: obstacle cells (the map's outside counts as obstacle) in
-    the sector of a candidate at (r, c) entered by move k; nearest[r, c, k]:
-    the distance to the nearest of them (inf when there is none).
-    """
-
-    count: np.ndarray
-    nearest: np.ndarray
-
-
-def sector_offsets(k: int, rr: float, half_angle_deg: float) -> list[tuple[int, int, float]]:
-    """Cells of the prediction sector relative to the candidate, for move k:
-    (d_row, d_col, distance), within rr and at most half_angle off the move."""
-    dr, dc = DIRECTIONS[k]
-    norm = math.hypot(dr, dc)
-    reach = int(math.floor(rr))
-    cos_limit = math.cos(math.radians(half_angle_deg))
-    out = []
-    for orow in range(-reach, reach + 1):
-        for ocol in range(-reach, reach + 1):
-            dist = math.hypot(orow, ocol)
-            if dist == 0 or dist > rr + 1e-9:
-                continue
-            if (orow * dr + ocol * dc) / (dist * norm) >= cos_limit - 1e-12:
-                out.append((orow, ocol, dist))
-    return out
-
-
-def sector_terms(grid: GridMap, rr: float, half_angle_deg: float) -> SectorTerms:
-    rows, cols = grid.shape
-    pad = int(math.floor(rr))
-    blocked = np.ones((rows + 2 * pad, cols + 2 * pad), dtype=bool)
-    blocked[pad:pad + rows, pad:pad + cols] = ~grid.free
-    count = np.zeros((rows, cols, 8), dtype=np.int32)
-    nearest = np.full((rows, cols, 8), np.inf)
-    for k in range(8):
-        for orow, ocol, dist in sector_offsets(k, rr, half_angle_deg):
-            hit = blocked[pad + orow: pad + orow + rows, pad + ocol: pad + ocol + cols]
-            count[:, :, k] += hit
-            np.minimum(nearest[:, :, k], np.where(hit, dist, np.inf), out=nearest[:, :, k])
-    return SectorTerms(count=count, nearest=nearest)
-
-
-def _shift_to_move(values: np.ndarray, fill: float) -> np.ndarray:
-    """(rows, cols, 8) per candidate cell -> (rows, cols, 8) per origin cell:
-    out[r, c, k] = values[r + dr_k, c + dc_k, k]."""
-    rows, cols = values.shape[:2]
-    padded = np.full((rows + 2, cols + 2, 8), fill, dtype=values.dtype)
-    padded[1:-1, 1:-1] = values
-    out = np.empty_like(values)
-    for k, (dr, dc) in enumerate(DIRECTIONS):
-        out[:, :, k] = padded[1 + dr: 1 + dr + rows, 1 + dc: 1 + dc + cols, k]
-    return out
 
 
 class _Colony:
@@ -134,7 +85,7 @@ class _Colony:
         n = rows * cols * 9
         mask = move_mask(grid, rules)
         if not self.paper:
-            # Default mode: no move back into the start cell. The paper counts
+            # Guided mode: no move back into the start cell. The paper counts
             # an ant that returns to the start as lost, and no shortest path
             # revisits it; without a turn limit sampling ants otherwise step
             # back there (1% of ants on arena.map).
@@ -149,27 +100,23 @@ class _Colony:
 
         self.ctg = None
         if not self.paper:
-            # Default mode: dead-end pruning. Under a turn limit an ant can
+            # Guided mode: dead-end pruning. Under a turn limit an ant can
             # enter states (a pocket it cannot turn out of) from which the goal
             # is unreachable; the paper's ants die there. The exact cost-to-go
             # says which states those are before any ant walks.
             self.ctg = cost_to_go(grid, goal, rules, mask)
-            next_ctg = _shift_to_move(self.ctg[:, :, :8], np.inf)  # entered by k
+            next_ctg = shift_to_move(self.ctg[:, :, :8], np.inf)  # entered by k
             candidates &= np.isfinite(next_ctg)[:, :, None, :]
 
-        sector = sector_terms(grid, params.rr, params.half_angle_deg)
-        num = _shift_to_move(sector.count.astype(float), 0.0)
-        dmin = _shift_to_move(sector.nearest, np.inf)
-        f2 = np.where(num == 0, 1.0, 1.0 / np.maximum(num, 1.0))                      # eq. 7
-        f3 = np.where(num == 0, 1.0, np.minimum(dmin / params.d0_cells, 1.0))        # eq. 8
+        f2, f3 = obstacle_terms(grid, params.rr, params.half_angle_deg, params.d0_cells)  # eqs. 7-8
         a1, a2, a3 = params.alphas
         if self.paper:
             rr_, cc_ = np.mgrid[0:rows, 0:cols]
             f1_cell = 1.0 / np.maximum(np.hypot(rr_ - goal[0], cc_ - goal[1]), 1e-12)  # eq. 6
-            f1 = _shift_to_move(np.repeat(f1_cell[:, :, None], 8, axis=2), 0.0)
+            f1 = shift_to_move(np.repeat(f1_cell[:, :, None], 8, axis=2), 0.0)
             f = (a1 * f1 + a2 * f2 + a3 * f3)[:, :, None, :] * candidates              # eq. 9
         else:
-            # Default mode: a relative goal term. 1/dist(W, End) differs by a
+            # Guided mode: a relative goal term. 1/dist(W, End) differs by a
             # few percent between neighbours and ignores obstacles, so it
             # cannot pull an ant out of a concave pocket. The regret of a
             # move (how much longer the best path through it is than the best
@@ -183,7 +130,7 @@ class _Colony:
             regret = np.maximum(through[:, :, None, :] - here[:, :, :, None], 0.0)
             # f1 ** a1 of the geometric mean below, folded into the exponent.
             f1_weighted = np.exp(regret * (-a1 / GOAL_TEMPERATURE_CELLS))
-            # Default mode: a weighted geometric mean instead of the sum of
+            # Guided mode: a weighted geometric mean instead of the sum of
             # eq. 9. With the sum, f2 and f3 are ~1 in open space, so every
             # candidate gets f >= a2 + a3 and the goal term can at most
             # change odds 1.5:1: ants random-walk. As a product each term
@@ -273,7 +220,7 @@ class _Colony:
                 top = row.max(axis=1, keepdims=True)
                 k = np.argmax((row >= top * (1 - 1e-12)) * self.rng.random(row.shape), axis=1)
             else:
-                # Default mode: sample the posterior. With argmax all m ants of
+                # Guided mode: sample the posterior. With argmax all m ants of
                 # a round walk one identical path, and an ant that argmax leads
                 # into a loop stays in it until it is lost.
                 cum = np.cumsum(row, axis=1)
@@ -326,7 +273,7 @@ class _Colony:
                 d = math.hypot(b[0] - a[0], b[1] - a[1])
                 self.tau[b] = (1 - p.r) * self.tau[b] + p.r * self.q / d
             return
-        # Default mode: evaporation on every cell and max-min bounds. The
+        # Guided mode: evaporation on every cell and max-min bounds. The
         # paper's rule only raises tau along one path and never lowers it
         # elsewhere, so the first round's path locks in; evaporating all
         # cells and bounding tau keeps the prior from saturating.
@@ -353,7 +300,7 @@ def corridor_search(grid: GridMap, path: list[Cell], rules: MoveRules, width: in
             rr_ = np.clip(cells[:, 0] + dr, 0, rows - 1)
             cc_ = np.clip(cells[:, 1] + dc, 0, cols - 1)
             near[rr_, cc_] = True
-    mask = move_mask(grid, rules) & _shift_to_move(np.repeat(near[:, :, None], 8, axis=2), False)
+    mask = move_mask(grid, rules) & shift_to_move(np.repeat(near[:, :, None], 8, axis=2), False)
     mask &= near[:, :, None]
     try:
         better, length = shortest_path(grid, path[0], path[-1], rules, mask=mask)
@@ -364,26 +311,31 @@ def corridor_search(grid: GridMap, path: list[Cell], rules: MoveRules, width: in
 
 def plan_bcaca_paper(grid: GridMap, start: Cell, goal: Cell, rules: MoveRules,
                      params: BcacaParams | None = None, rng: np.random.Generator | None = None) -> PlanResult:
-    """The paper's algorithm as written: plan_bcaca in mode "paper"."""
+    """The paper's algorithm as written (planner ``bcaca-paper``). Never raises
+    for a missing path: its failures are the point."""
     params = replace(params or BcacaParams(), mode="paper", local_search=False)
-    return plan_bcaca(grid, start, goal, rules, params, rng)
+    return _plan(grid, start, goal, rules, params, rng)
 
 
-def plan_bcaca(grid: GridMap, start: Cell, goal: Cell, rules: MoveRules,
-               params: BcacaParams | None = None, rng: np.random.Generator | None = None) -> PlanResult:
-    """Planner entry point. Paper mode never raises for a missing path (its
-    failures are the point); the default mode raises NoPathError."""
+def plan_bcaca_guided(grid: GridMap, start: Cell, goal: Cell, rules: MoveRules,
+                      params: BcacaParams | None = None, rng: np.random.Generator | None = None) -> PlanResult:
+    """The oracle-guided colony (planner ``bcaca-guided``); raises NoPathError."""
+    params = replace(params or BcacaParams(), mode="guided")
+    return _plan(grid, start, goal, rules, params, rng)
+
+
+def _plan(grid: GridMap, start: Cell, goal: Cell, rules: MoveRules,
+          params: BcacaParams, rng: np.random.Generator | None) -> PlanResult:
     t0 = time.perf_counter()
-    params = params or BcacaParams()
     rng = rng if rng is not None else np.random.default_rng()
     check_endpoints(grid, start, goal)
     if start == goal:
-        return PlanResult(planner="bcaca-paper" if params.mode == "paper" else "bcaca", success=True,
+        return PlanResult(planner="bcaca-paper" if params.mode == "paper" else "bcaca-guided", success=True,
                           path=(start,), length_cells=0.0, turns=0, max_turn_deg=0,
                           time_s=time.perf_counter() - t0, ants_per_round=params.ants,
                           colony_best_length_cells=0.0)
     colony = _Colony(grid, start, goal, rules, params, rng)
-    name = "bcaca-paper" if colony.paper else "bcaca"
+    name = "bcaca-paper" if colony.paper else "bcaca-guided"
     h0 = NO_HEADING if rules.start_heading is None else rules.start_heading
     if colony.ctg is not None and not np.isfinite(colony.ctg[start[0], start[1], h0]):
         raise NoPathError(f"no path from {start} to {goal} with turns of at most "
