@@ -29,10 +29,12 @@ import yaml
 from bcaca_mav.errors import ConfigError, shown
 from bcaca_mav.grid import Cell, GridMap, from_rows, load_image, load_matrix, load_movingai
 from bcaca_mav.planning.moves import HEADING_NAMES, MoveRules
-from bcaca_mav.planning.params import AcaParams, BcacaParams, ExactParams
+from bcaca_mav.planning.params import AcaParams, BcacaParams, ColonyParams, ExactParams
 from bcaca_mav.textfile import read_text
 
-PLANNER_NAMES = ("bcaca", "bcaca-paper", "aca", "exact")
+PLANNER_NAMES = ("bcaca", "bcaca-guided", "bcaca-paper", "aca", "exact")
+#: The default colony's on/off changes (ColonyParams), each a mission file key.
+COLONY_SWITCHES = ("learn", "dead_ends", "backtrack", "sample", "pheromone_bounds", "loop_erasure")
 ORIGIN_CORNERS = ("top-left", "top-right", "bottom-left", "bottom-right", "center")
 END_ACTIONS = ("RTL", "LAND", "LOITER")
 FIRMWARES = ("ardupilot", "px4")
@@ -73,7 +75,7 @@ class MissionConfig:
     goal: Cell
     rules: MoveRules
     planner: str
-    params: BcacaParams | AcaParams | ExactParams
+    params: ColonyParams | BcacaParams | AcaParams | ExactParams
     seed: int | None
     geo: GeoConfig | None
     vehicle: VehicleConfig
@@ -322,8 +324,10 @@ def _map_from(node: _Node, base: Path) -> GridMap:
         raise ConfigError(f"{node.source}: {node.key('file')}: {e}") from None
 
 
-def default_params(planner: str) -> BcacaParams | AcaParams | ExactParams:
+def default_params(planner: str) -> ColonyParams | BcacaParams | AcaParams | ExactParams:
     if planner == "bcaca":
+        return ColonyParams()
+    if planner == "bcaca-guided":
         return BcacaParams()
     if planner == "bcaca-paper":
         return BcacaParams(mode="paper", local_search=False)
@@ -334,16 +338,20 @@ def default_params(planner: str) -> BcacaParams | AcaParams | ExactParams:
 
 def _planner_from(node: _Node | None, source: str) -> tuple[str, Any, int | None]:
     if node is None:
-        return "bcaca", BcacaParams(), None
+        return "bcaca", ColonyParams(), None
     name = node.choice("name", PLANNER_NAMES, "bcaca")
     seed = node.number("seed", None, lo=0, integer=True) if node.has("seed") else None
     defaults = default_params(name)
     values: dict[str, Any] = {}
-    if name in ("bcaca", "bcaca-paper"):
-        if node.has("mode"):
-            values["mode"] = node.choice("mode", ("default", "paper"))
+    if name in ("bcaca", "bcaca-guided", "bcaca-paper"):
         if name == "bcaca-paper":
             values["mode"] = "paper"
+        if name == "bcaca":
+            for key in COLONY_SWITCHES:
+                if node.has(key):
+                    values[key] = node.boolean(key, True)
+            if node.has("goal_temperature_cells"):
+                values["goal_temperature_cells"] = node.number("goal_temperature_cells", lo=0.0, lo_open=True)
         if node.has("ants"):
             values["ants"] = _positive_int(node, "ants")
         if node.has("rounds"):

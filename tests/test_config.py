@@ -73,7 +73,7 @@ CASES = [
     ("turn too big", with_(moves__max_turn_deg=225), "moves.max_turn_deg must be a multiple of 45 in [45, 180]"),
     ("turn zero", with_(moves__max_turn_deg=0), "moves.max_turn_deg must be a multiple of 45 in [45, 180]"),
     ("corner not bool", with_(moves__corner_cutting="yes"), "moves.corner_cutting must be true or false"),
-    ("planner name", with_(planner__name="dijkstra"), "planner.name must be one of bcaca, bcaca-paper, aca, exact"),
+    ("planner name", with_(planner__name="dijkstra"), "planner.name must be one of bcaca, bcaca-guided, bcaca-paper, aca, exact"),
     ("heading", with_(start_heading="up"), "start_heading must be one of E NE N NW W SW S SE"),
     ("map both", with_(map__file="x.map"), "map needs exactly one of 'file'"),
     ("map file missing", {"map": {"file": "nope.map"}, "start": [0, 0], "goal": [1, 1]}, "nope.map: no such file"),

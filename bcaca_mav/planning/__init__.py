@@ -2,7 +2,8 @@
 
     planner(grid, start, goal, rules, params, rng) -> PlanResult
 
-``plan(name, ...)`` picks one by name: bcaca, bcaca-paper, aca, exact.
+``plan(name, ...)`` picks one by name: bcaca (the default colony), bcaca-guided
+(the colony the exact cost-to-go guides), bcaca-paper, aca, exact.
 """
 
 from __future__ import annotations
@@ -20,10 +21,12 @@ Planner = Callable[[GridMap, Cell, Cell, MoveRules, object, np.random.Generator]
 
 def planners() -> dict[str, Planner]:
     from bcaca_mav.planning.aca import plan_aca
-    from bcaca_mav.planning.bcaca import plan_bcaca, plan_bcaca_paper
+    from bcaca_mav.planning.bcaca import plan_bcaca_guided, plan_bcaca_paper
+    from bcaca_mav.planning.colony import plan_bcaca
     from bcaca_mav.planning.exact import plan_exact
 
-    return {"bcaca": plan_bcaca, "bcaca-paper": plan_bcaca_paper, "aca": plan_aca, "exact": plan_exact}
+    return {"bcaca": plan_bcaca, "bcaca-guided": plan_bcaca_guided, "bcaca-paper": plan_bcaca_paper,
+            "aca": plan_aca, "exact": plan_exact}
 
 
 def plan(name: str, grid: GridMap, start: Cell, goal: Cell, rules: MoveRules,

@@ -10,12 +10,13 @@ class BcacaParams:
     """Bayesian cellular ACA. Defaults: the paper's simulation (10 rounds of
     30 ants, r = 0.05, RR = 3, 80-degree sector half-angle, alphas 1/3, Q = m).
 
-    mode "paper" runs DESIGN's transcription literally; "default" the improved
-    colony (see bcaca.py). d0_cells: the safety distance D0 of eq. 8.
+    mode "paper" runs DESIGN's transcription literally; "guided" the colony
+    that the exact cost-to-go guides (see bcaca.py). d0_cells: the safety
+    distance D0 of eq. 8.
     q: pheromone deposit Q; None means m (ants per round), as the paper sets.
     """
 
-    mode: str = "default"
+    mode: str = "guided"
     ants: int = 30
     rounds: int = 10
     r: float = 0.05
@@ -48,3 +49,45 @@ class AcaParams:
 @dataclass(frozen=True)
 class ExactParams:
     """The exact planner takes no parameters."""
+
+
+@dataclass(frozen=True)
+class ColonyParams:
+    """The default BCACA (colony.py): the paper's ants, with nothing but what
+    the paper gives them. The first ten fields mean what they mean in
+    BcacaParams (the paper's setting by default).
+
+    Each switch below is one change to the paper's colony, on by default and
+    measured on and off in bench/planners.py --ablation:
+
+    learn: ants raise a shared estimate of the distance still to go at the
+    cell they stand on, from their Moore neighbourhood (LRTA*'s rule), where
+    the straight line to the goal promised too little.
+    dead_ends: a (cell, heading) with no live move is marked dead for the colony.
+    backtrack: an ant at a dead end turns back along its own track instead of dying.
+    sample: draw the move from the posterior (off: the paper's argmax).
+    pheromone_bounds: max-min bounds on tau (off: evaporation and deposit only).
+    loop_erasure: an ant that comes back to a (cell, heading) of its own path
+    drops the loop from its path.
+    local_search: the final path takes shortcuts between cells of the ants'
+    own best paths (line of sight over free cells, under the move rules).
+    goal_temperature_cells: width of the goal term, in cells of detour.
+    """
+
+    ants: int = 30
+    rounds: int = 10
+    r: float = 0.05
+    rr: float = 3.0
+    half_angle_deg: float = 80.0
+    alphas: tuple[float, float, float] = (1 / 3, 1 / 3, 1 / 3)
+    d0_cells: float = 2.0
+    q: float | None = None
+    max_moves: int = 1000
+    local_search: bool = True
+    learn: bool = True
+    dead_ends: bool = True
+    backtrack: bool = True
+    sample: bool = True
+    pheromone_bounds: bool = True
+    loop_erasure: bool = True
+    goal_temperature_cells: float = 1 / 6

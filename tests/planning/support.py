@@ -4,7 +4,6 @@ keep them fast, the data files, and failure messages that show the map."""
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import math
 from pathlib import Path
 
@@ -17,33 +16,25 @@ DATA = REPO / "tests" / "data" / "maps"
 MISSIONS = sorted((REPO / "missions").glob("*.yaml"))
 BUNDLED_MAPS = REPO / "missions" / "maps"
 
-# name -> (module, function): the registry of bcaca_mav.planning.planners(),
-# spelled out so that the tests can run on the planners whose module exists.
-_ENTRY_POINTS = {
-    "bcaca": ("bcaca_mav.planning.bcaca", "plan_bcaca"),
-    "bcaca-paper": ("bcaca_mav.planning.bcaca", "plan_bcaca"),
+# Every planner the package must have, with its entry point. A planner whose
+# module is missing or fails to import fails the tests (it is never skipped).
+ENTRY_POINTS = {
+    "bcaca": ("bcaca_mav.planning.colony", "plan_bcaca"),
+    "bcaca-guided": ("bcaca_mav.planning.bcaca", "plan_bcaca_guided"),
+    "bcaca-paper": ("bcaca_mav.planning.bcaca", "plan_bcaca_paper"),
     "aca": ("bcaca_mav.planning.aca", "plan_aca"),
     "exact": ("bcaca_mav.planning.exact", "plan_exact"),
 }
 
 
 def available_planners() -> dict:
-    """planners(), or, while a planner module is still missing, those that import."""
-    try:
-        from bcaca_mav.planning import planners
+    """bcaca_mav.planning.planners(): raises when a planner module does not import."""
+    from bcaca_mav.planning import planners
 
-        return planners()
-    except ImportError:
-        found = {}
-        for name, (module, func) in _ENTRY_POINTS.items():
-            try:
-                found[name] = getattr(importlib.import_module(module), func)
-            except ImportError:
-                continue
-        return found
+    return planners()
 
 
-PLANNER_NAMES = sorted(available_planners())
+PLANNER_NAMES = sorted(ENTRY_POINTS)
 
 
 def small_params(name: str, ants: int = 6, rounds: int = 3):
@@ -54,14 +45,12 @@ def small_params(name: str, ants: int = 6, rounds: int = 3):
     return params
 
 
-def picture(grid: GridMap, start: Cell, goal: Cell, result: PlanResult | None = None,
-            path=None) -> str:
+def picture(grid: GridMap, start: Cell, goal: Cell, result: PlanResult | None = None, path=None) -> str:
     """The map with the path (if any) for an assertion message."""
     cells = tuple(path) if path is not None else (result.path if result is not None else ())
     head = ""
     if result is not None:
-        head = (f"{result.planner}: success={result.success} length={result.length_cells:.4f} "
-                f"lost={result.ants_lost_per_round}\n")
+        head = f"{result.planner}: success={result.success} length={result.length_cells:.4f} lost={result.ants_lost_per_round}\n"
     return f"\n{head}{start} -> {goal}\n{grid.to_ascii(cells, start=start, goal=goal)}"
 
 
