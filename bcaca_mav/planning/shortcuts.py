@@ -33,27 +33,18 @@ _PASSES = 4
 
 
 @numba.njit(cache=True)
-def _segment(r0, c0, r1, c1, variant, dir_index, out):  # pragma: no cover - compiled
-    """Moves (indices 0..7) of a straightest connection (r0, c0) -> (r1, c1)
-    into out; returns how many. variant 0: diagonals spread evenly along the
-    way (Bresenham); 1: diagonals first; 2: diagonals last."""
-    dr, dc = r1 - r0, c1 - c0
-    sr = (dr > 0) - (dr < 0)
-    sc = (dc > 0) - (dc < 0)
-    adr, adc = abs(dr), abs(dc)
-    n = max(adr, adc)
-    n_diag = min(adr, adc)
-    diag = dir_index[(sr + 1) * 3 + (sc + 1)]
-    straight = dir_index[(sr + 1) * 3 + 1] if adr > adc else dir_index[4 + sc]
-    for i in range(n):
-        if variant == 0:
-            is_diag = (i + 1) * n_diag // n > i * n_diag // n
-        elif variant == 1:
-            is_diag = i < n_diag
-        else:
-            is_diag = i >= n - n_diag
-        out[i] = diag if is_diag else straight
-    return n
+def _segment_move(s, n, n_diag, diag, straight, variant):  # pragma: no cover - compiled
+    """Move s (0-based) of a straightest connection with n moves, n_diag of
+    them diagonal. variant 0: the diagonals spread evenly along the way
+    (Bresenham); 1: diagonals first; 2: diagonals last. Computed move by move
+    so that a blocked connection costs only the moves up to the obstacle."""
+    if variant == 0:
+        is_diag = (s + 1) * n_diag // n > s * n_diag // n
+    elif variant == 1:
+        is_diag = s < n_diag
+    else:
+        is_diag = s >= n - n_diag
+    return diag if is_diag else straight
 
 
 @numba.njit(cache=True)
@@ -84,13 +75,23 @@ def _shortcut_pass(path, h0, cols, moves, turn_ok, offset, step, dir_index):  # 
             if octile >= prefix[j] - prefix[i] - 1e-9:
                 continue
             h_out = heading[j] if j < n - 1 else -1
+            dr, dc = r1 - r0, c1 - c0
+            sr = (dr > 0) - (dr < 0)
+            sc = (dc > 0) - (dc < 0)
+            m = max(adr, adc)
+            n_diag = min(adr, adc)
+            diag = dir_index[(sr + 1) * 3 + (sc + 1)]
+            straight = dir_index[(sr + 1) * 3 + 1] if adr > adc else dir_index[4 + sc]
             for variant in range(3):
-                m = _segment(r0, c0, r1, c1, variant, dir_index, seg)
+                if n_diag == 0 or n_diag == m:
+                    if variant > 0:
+                        break  # one straight line: the variants are the same
                 ok = True
                 h = h_in
                 cell = path[i]
                 for s in range(m):
-                    k = seg[s]
+                    k = _segment_move(s, m, n_diag, diag, straight, variant)
+                    seg[s] = k
                     if not (moves[cell, k] and turn_ok[h, k]):
                         ok = False
                         break
@@ -108,8 +109,6 @@ def _shortcut_pass(path, h0, cols, moves, turn_ok, offset, step, dir_index):  # 
                     i = j
                     taken = True
                     break
-                if m == 0:
-                    break  # a loop: the three variants are the same empty one
             if taken:
                 break
         if not taken:

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 import re
-import time
 
 import numpy as np
 import pytest
@@ -147,15 +146,12 @@ def test_start_off_the_free_cells(cell, why):
         plan_aca(from_rows(["..#"]), cell, (0, 0), MoveRules(), None, np.random.default_rng(0))
 
 
-def test_thirty_ants_ten_rounds_on_20x20_is_fast():
+def test_thirty_ants_ten_rounds_on_20x20_fly_three_hundred_ants():
+    # Its speed is bench/planners.py's business, not a test's.
     grid = load_movingai(BUNDLED_MAPS / "classic_g20.map")
-    plan_aca(grid, (0, 0), (19, 19), MoveRules(), AcaParams(), np.random.default_rng(0))
-    t0 = time.perf_counter()
     result = plan_aca(grid, (0, 0), (19, 19), MoveRules(), AcaParams(), np.random.default_rng(1))
-    elapsed = time.perf_counter() - t0
-    # Tens of milliseconds here; a shared CI core gets a wide margin.
-    assert elapsed < 1.0, f"{elapsed:.3f} s"
-    assert result.ants_total == 300
+    assert result.ants_total == 300 and len(result.ants_lost_per_round) == 10
+    assert result.ants_lost <= 300 and all(0 <= n <= 30 for n in result.ants_lost_per_round)
 
 
 def reference_ant(grid, start, goal, rules, beta, max_moves, rng):

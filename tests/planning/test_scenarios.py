@@ -23,8 +23,15 @@ from .support import (
 )
 
 # The baseline and the paper's literal mode lose ants by design (that is the
-# paper's point); the default BCACA and exact must always arrive.
+# paper's point); the default BCACA, the guided one and exact must always arrive.
 MAY_FAIL = {"aca", "bcaca-paper"}
+
+
+def test_every_planner_is_registered():
+    # A planner that is missing from the registry (or whose module does not
+    # import) fails here instead of silently dropping out of every test.
+    assert sorted(available_planners()) == PLANNER_NAMES == sorted(
+        ["bcaca", "bcaca-guided", "bcaca-paper", "aca", "exact"])
 
 
 def test_the_four_missions_are_there():
@@ -59,21 +66,23 @@ def test_mission_seed_repeats(name):
     assert without_time(runs[0]) == without_time(runs[1])
 
 
-def test_registry_name_picks_the_mode():
-    # Without params, the name alone must choose the paper mode.
+@pytest.mark.parametrize("name", PLANNER_NAMES)
+def test_registry_name_picks_the_planner(name):
+    # Without params, the name alone must choose the planner (bcaca-paper once
+    # ran the default mode in the tests' own registry).
     cfg = load_mission(MISSIONS[0])
-    result = plan("bcaca-paper", cfg.grid, cfg.start, cfg.goal, cfg.rules, None,
-                  np.random.default_rng(0))
-    assert result.planner == "bcaca-paper"
+    result = plan(name, cfg.grid, cfg.start, cfg.goal, cfg.rules, None, np.random.default_rng(0))
+    assert result.planner == name
 
 
-def test_bcaca_default_on_a_long_open_strip():
-    # A cost-to-go above ~355 cells once overflowed the goal term's exp and
-    # lost every ant (inf * 0 = nan in the likelihoods).
+@pytest.mark.parametrize("name", ["bcaca", "bcaca-guided"])
+def test_bcaca_on_a_long_open_strip(name):
+    # A cost-to-go above ~355 cells once overflowed the guided goal term's exp
+    # and lost every ant (inf * 0 = nan in the likelihoods).
     grid = from_rows(["." * 360] * 2)
     rules = MoveRules(max_turn_deg=90)
-    result = available_planners()["bcaca"](grid, (0, 0), (0, 359), rules,
-                                           small_params("bcaca", ants=4, rounds=2),
-                                           np.random.default_rng(0))
+    result = available_planners()[name](grid, (0, 0), (0, 359), rules,
+                                        small_params(name, ants=4, rounds=2),
+                                        np.random.default_rng(0))
     assert result.success and result.length_cells == pytest.approx(359.0), \
         picture(grid, (0, 0), (0, 359), result)
