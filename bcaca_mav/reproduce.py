@@ -1,5 +1,7 @@
 """Reproduce the paper's comparisons: traditional ACA vs BCACA on the two
-paper-style maps, with the exact planner as the floor.
+paper-style maps, with the exact planner as the floor: the paper's BCACA as
+written, the default colony (which uses only what the paper gives an ant)
+and the colony guided by the exact cost-to-go, side by side.
 
 The paper runs 300 UAVs (10 rounds of 30), r = 0.05, RR = 3, alphas 1/3, and
 counts lost ants over 50 simulations. `run_comparison` does that for every
@@ -25,7 +27,7 @@ import numpy as np
 from bcaca_mav.config import MissionConfig, load_mission
 from bcaca_mav.errors import ConfigError
 from bcaca_mav.planning import plan
-from bcaca_mav.planning.params import AcaParams, BcacaParams, ExactParams
+from bcaca_mav.planning.params import AcaParams, BcacaParams, ColonyParams, ExactParams
 from bcaca_mav.planning.result import PlanResult
 
 #: The paper's setting: 10 rounds of 30 UAVs, r = 0.05, RR = 3, alphas 1/3.
@@ -33,9 +35,12 @@ PAPER_BCACA = BcacaParams(ants=30, rounds=10, r=0.05, rr=3.0, alphas=(1 / 3, 1 /
 PAPER_PLANNERS: dict[str, object] = {
     "aca": AcaParams(ants=30, rounds=10),
     "bcaca-paper": replace(PAPER_BCACA, mode="paper", local_search=False),
-    "bcaca": PAPER_BCACA,
+    "bcaca": ColonyParams(ants=30, rounds=10, r=0.05, rr=3.0, alphas=(1 / 3, 1 / 3, 1 / 3)),
+    "bcaca-guided": replace(PAPER_BCACA, mode="guided"),
     "exact": ExactParams(),
 }
+#: The colony planners, in the order the figures show them.
+COLONY_PLANNERS = ("aca", "bcaca-paper", "bcaca", "bcaca-guided")
 PAPER_MAPS = ("paper_concave", "paper_same_side")
 
 
@@ -206,12 +211,13 @@ def records_json(comparison: Comparison) -> dict[str, object]:
     }
 
 
-PLANNER_COLOURS = {"aca": "tab:red", "bcaca-paper": "tab:orange", "bcaca": "tab:blue", "exact": "tab:green"}
+PLANNER_COLOURS = {"aca": "tab:red", "bcaca-paper": "tab:orange", "bcaca": "tab:blue", "bcaca-guided": "tab:purple",
+                   "exact": "tab:green"}
 
 
 def write_figures(comparison: Comparison, out_dir: Path) -> list[Path]:
     """Per map: best paths per planner, one trapped ant, lost ants per run,
-    convergence curves. Returns the files written."""
+    lost ants per round, convergence curves. Returns the files written."""
     try:
         import matplotlib
 
@@ -234,7 +240,7 @@ def write_figures(comparison: Comparison, out_dir: Path) -> list[Path]:
         fig.suptitle(f"{map_name}: best path of each planner", fontsize=10)
         written.append(_save(fig, out_dir / f"{map_name}_paths.png", plt))
 
-        lost_planners = [p for p in ("aca", "bcaca-paper", "bcaca") if p in planners]
+        lost_planners = [p for p in COLONY_PLANNERS if p in planners]
         fig, axes = plt.subplots(1, len(lost_planners), figsize=(3.4 * len(lost_planners), 3.6))
         for ax, planner in zip(np.atleast_1d(axes), lost_planners):
             trapped = next((r for r in comparison.runs(map_name, planner) if r.trapped_trajectory), None)
@@ -261,6 +267,26 @@ def write_figures(comparison: Comparison, out_dir: Path) -> list[Path]:
         ax.legend(fontsize=8)
         ax.set_title(f"{map_name}: share of lost ants per run", fontsize=10)
         written.append(_save(fig, out_dir / f"{map_name}_lost.png", plt))
+
+        fig, ax = plt.subplots(figsize=(6.4, 3.0))
+        for i, planner in enumerate(colony):
+            runs = comparison.runs(map_name, planner)
+            per_round = np.array([r.ants_lost_per_round for r in runs], dtype=float)
+            if per_round.size == 0:
+                continue
+            mean = per_round.mean(axis=0)
+            rounds = np.arange(1, per_round.shape[1] + 1)
+            ax.bar(rounds + (i - (len(colony) - 1) / 2) * width, mean, width=width, label=planner,
+                   color=PLANNER_COLOURS.get(planner))
+        ants = max((r.ants_per_round for r in comparison.records if r.map_name == map_name), default=30)
+        ax.set_xlabel("round")
+        ax.set_ylabel(f"ants lost of {ants} (mean over runs)")
+        ax.set_yscale("symlog", linthresh=1.0)
+        ax.set_ylim(0, ants * 1.5)
+        ax.set_xticks(np.arange(1, 11))
+        ax.legend(fontsize=7, ncol=2)
+        ax.set_title(f"{map_name}: ants lost per round", fontsize=10)
+        written.append(_save(fig, out_dir / f"{map_name}_lost_per_round.png", plt))
 
         fig, ax = plt.subplots(figsize=(6.4, 3.0))
         for planner in colony:

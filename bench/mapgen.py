@@ -64,8 +64,9 @@ def _ell(free: np.ndarray, rng: np.random.Generator, top: int, left: int, length
     free[horizontal] = False
 
 
-def concave_map(size: int, seed: int, rules: MoveRules = MoveRules(max_turn_deg=90)) -> Problem:
+def concave_map(size: int, seed: int, rules: MoveRules | None = None) -> Problem:
     """One seeded map; see the module docstring."""
+    rules = rules if rules is not None else MoveRules(max_turn_deg=90)
     rng = np.random.default_rng(seed)
     start, goal = (size - 1, 0), (0, size - 1)
     while True:

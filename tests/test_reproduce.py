@@ -25,12 +25,13 @@ def test_cli_writes_every_file(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert main(["bench", "paper", "--runs", "2", "--out", str(out)]) == 0
     names = {p.name for p in out.iterdir()}
     expected = {"table.md", "results.json"} | {
-        f"{m}_{kind}.png" for m in reproduce.PAPER_MAPS for kind in ("paths", "trapped", "lost", "convergence")}
+        f"{m}_{kind}.png" for m in reproduce.PAPER_MAPS for kind in ("paths", "trapped", "lost", "lost_per_round", "convergence")}
     assert expected <= names
     for name in expected - {"table.md", "results.json"}:
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     captured = capsys.readouterr()
-    assert "| paper_concave | bcaca |" in captured.out
+    for planner in ("bcaca", "bcaca-guided", "bcaca-paper", "aca", "exact"):
+        assert f"| paper_concave | {planner} |" in captured.out
 
 
 def test_runs_are_recorded_with_seeds_and_reproducible(comparison: reproduce.Comparison) -> None:
@@ -64,10 +65,17 @@ def test_table_numbers_agree_with_the_runs(comparison: reproduce.Comparison) -> 
         assert row in reproduce.markdown_table([s])
 
 
-def test_default_bcaca_loses_no_ants_where_the_paper_mode_does(comparison: reproduce.Comparison) -> None:
+def test_default_bcaca_loses_no_ants_in_the_last_round_where_the_paper_mode_loses_all(
+        comparison: reproduce.Comparison) -> None:
     for map_name in reproduce.PAPER_MAPS:
-        assert all(r.ants_lost == 0 and r.success for r in comparison.runs(map_name, "bcaca"))
-    assert sum(r.ants_lost for r in comparison.runs("paper_concave", "bcaca-paper")) > 0
+        mine = comparison.runs(map_name, "bcaca")
+        assert all(r.success and r.ants_lost_per_round[-1] == 0 for r in mine)
+        # At most 2 % of the ants, against the baseline's and the paper's losses.
+        assert sum(r.ants_lost for r in mine) <= 0.02 * sum(r.ants_total for r in mine)
+        for aca in comparison.runs(map_name, "aca"):
+            assert next(r for r in mine if r.seed == aca.seed).ants_lost < aca.ants_lost
+        assert all(r.ants_lost == r.ants_total for r in comparison.runs(map_name, "bcaca-paper"))
+        assert all(r.ants_lost == 0 for r in comparison.runs(map_name, "bcaca-guided"))
 
 
 def test_results_json_round_trips(comparison: reproduce.Comparison, tmp_path: Path) -> None:
