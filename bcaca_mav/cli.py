@@ -430,7 +430,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
                   f"(per round: {' '.join(map(str, result.ants_lost_per_round))})")
             if result.success and result.colony_best_length_cells != result.length_cells:
                 print(f"ants' own best: {result.colony_best_length_cells:.4f} cells "
-                      f"(before the corridor search)")
+                      f"(before {'the corridor search' if result.planner == 'bcaca-guided' else 'the shortcuts'})")
     if not result.success:
         print(f"bcaca-mav: {config.source}: {result.planner} found no path", file=sys.stderr)
         return EXIT_NO_PATH

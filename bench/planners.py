@@ -1,7 +1,7 @@
 """Planner benchmark: every planner on the bundled missions, the reference
 maps and seeded maps with concave obstacles (bench/mapgen.py), many seeds;
 prints Markdown tables: planners side by side, the default colony's targets,
-and (with --ablation) each change of the default colony switched off in turn.
+and (with --ablation) each change of the default colony flipped in turn.
 python-pathfinding's A* is the speed reference for `exact` when installed.
 
     python bench/planners.py [--seeds N] [--gen-seeds N] [--maps NAME ...] [--planners ...] [--quick]
@@ -50,9 +50,9 @@ REPO = Path(__file__).resolve().parents[1]
 SHARED_MAPS = REPO.parent / "shared" / "data" / "maps"
 TEST_MAPS = REPO / "tests" / "data" / "maps"  # the same arena files, for a checkout without shared/
 PAPER_MAPS = ("paper_concave", "paper_same_side")
-#: The default colony's switches, each turned off in turn by --ablation.
+#: The default colony's switches, each flipped in turn by --ablation.
 ABLATION = (("learn", "shared remaining-length estimates (LRTA*)"), ("dead_ends", "dead-end marks"),
-            ("backtrack", "turning back at dead ends"), ("sample", "posterior sampling (off: argmax)"),
+            ("backtrack", "turning back at dead ends"), ("sample", "posterior sampling instead of argmax"),
             ("pheromone_bounds", "max-min pheromone bounds"), ("loop_erasure", "loop erasure on the walk"),
             ("local_search", "shortcuts along the ants' paths"))
 
@@ -275,11 +275,13 @@ def targets(chosen: list[Case], tallies: dict[tuple[str, str], Tally]) -> list[s
 
 
 def ablation(gen_seeds: int, seeds: int) -> list[str]:
-    """Each switch of the default colony off in turn, on the bundled maps and
+    """Each switch of the default colony flipped in turn, on the bundled maps and
     the 20 + 20 concave maps: lost %, median ratio (final and ants' own), time."""
     chosen = bundled_cases() + [concave_case(20, 20, gen_seeds), concave_case(64, 20, gen_seeds)]
-    variants = [("all on (default)", ColonyParams())] + [
-        (f"without {why}", dataclasses.replace(ColonyParams(), **{key: False})) for key, why in ABLATION]
+    default = ColonyParams()
+    variants = [("default", default)] + [
+        (f"{'without' if getattr(default, key) else 'with'} {why}",
+         dataclasses.replace(default, **{key: not getattr(default, key)})) for key, why in ABLATION]
     lines = ["| colony | ants lost % | lost in last round | ratio 20x20 (median) | ants' own 20x20 "
              "| ratio 64x64 (median) | ants' own 64x64 | CPU ms 20x20 | CPU ms 64x64 |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
@@ -378,7 +380,7 @@ def main(argv: list[str] | None = None) -> int:
     first = warm_up(names if not args.ablation else ["bcaca"])
     print(f"First run of the default colony in this process (numba cache load): {1000 * first:.0f} ms.\n")
     if args.ablation:
-        print(f"Ablation: the default colony with each change off in turn; bundled maps x {seeds} seeds, "
+        print(f"Ablation: the default colony with each change flipped in turn; bundled maps x {seeds} seeds, "
               f"20 + 20 concave maps x {gen_seeds} seeds.\n")
         print("\n".join(ablation(gen_seeds, seeds)))
         return 0

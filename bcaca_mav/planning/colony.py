@@ -14,7 +14,9 @@ Per move of an ant in state s = (cell n, heading h), as in the paper:
 2. prior P(W_k) = tau(W_k) / sum tau                                (eq. 4)
 3. likelihood from f1 (goal), f2 and f3 (sector obstacle terms)     (eqs. 6-10)
 4. posterior ~ prior x likelihood                                   (eq. 11)
-5. decision: a draw from the posterior (the paper: argmax, eq. 12);
+5. decision: the largest posterior (eq. 12), exact ties broken at random; a
+   draw from the posterior instead is a switch (``sample``), measured worse:
+   the learned estimates already make each ant walk differently from the last;
 6. after each round, pheromone along the round's and the overall best path
    (eqs. 13-14, with evaporation everywhere and max-min bounds).
 

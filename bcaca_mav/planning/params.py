@@ -57,15 +57,16 @@ class ColonyParams:
     the paper gives them. The first ten fields mean what they mean in
     BcacaParams (the paper's setting by default).
 
-    Each switch below is one change to the paper's colony, on by default and
-    measured on and off in bench/planners.py --ablation:
+    Each switch below is one change to the paper's colony (all but ``sample``
+    on by default), measured on and off in bench/planners.py --ablation:
 
     learn: ants raise a shared estimate of the distance still to go at the
     cell they stand on, from their Moore neighbourhood (LRTA*'s rule), where
     the straight line to the goal promised too little.
     dead_ends: a (cell, heading) with no live move is marked dead for the colony.
     backtrack: an ant at a dead end turns back along its own track instead of dying.
-    sample: draw the move from the posterior (off: the paper's argmax).
+    sample: draw the move from the posterior; off (the default): the paper's
+    argmax (eq. 12), which the ablation measured better once the ants learn.
     pheromone_bounds: max-min bounds on tau (off: evaporation and deposit only).
     loop_erasure: an ant that comes back to a (cell, heading) of its own path
     drops the loop from its path.
@@ -87,7 +88,7 @@ class ColonyParams:
     learn: bool = True
     dead_ends: bool = True
     backtrack: bool = True
-    sample: bool = True
+    sample: bool = False
     pheromone_bounds: bool = True
     loop_erasure: bool = True
     goal_temperature_cells: float = 1 / 6

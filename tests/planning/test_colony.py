@@ -356,3 +356,20 @@ def test_same_seed_same_plan_and_the_record_adds_up():
     assert dataclasses.replace(a, time_s=0.0, extra={}) == dataclasses.replace(b, time_s=0.0, extra={})
     assert a.ants_total == 300 and len(a.best_length_per_round) == 10
     assert a.length_cells <= a.colony_best_length_cells + 1e-9
+
+
+def test_mission_files_switch_the_colony_changes(tmp_path):
+    from bcaca_mav.errors import ConfigError
+
+    base = "map: {rows: ['....', '....']}\nstart: [0, 0]\ngoal: [1, 3]\n"
+    path = tmp_path / "m.yaml"
+    path.write_text(base + "planner: {name: bcaca, learn: false, sample: false, goal_temperature_cells: 0.5}\n")
+    cfg = load_mission(path)
+    assert isinstance(cfg.params, ColonyParams)
+    assert (cfg.params.learn, cfg.params.sample, cfg.params.backtrack) == (False, False, True)
+    assert cfg.params.goal_temperature_cells == 0.5
+    path.write_text(base + "planner: {name: bcaca-guided, ants: 5}\n")
+    assert load_mission(path).params.ants == 5
+    path.write_text(base + "planner: {name: bcaca-guided, learn: false}\n")
+    with pytest.raises(ConfigError, match="learn"):
+        load_mission(path)
