@@ -276,15 +276,16 @@ def targets(chosen: list[Case], tallies: dict[tuple[str, str], Tally]) -> list[s
 
 def ablation(gen_seeds: int, seeds: int) -> list[str]:
     """Each switch of the default colony flipped in turn, on the bundled maps and
-    the 20 + 20 concave maps: lost %, median ratio (final and ants' own), time."""
+    the 20 + 20 concave maps: lost %, mean ratio to exact (final and ants'
+    own; the medians are 1.000 for nearly every variant), worst ratio, time."""
     chosen = bundled_cases() + [concave_case(20, 20, gen_seeds), concave_case(64, 20, gen_seeds)]
     default = ColonyParams()
     variants = [("default", default)] + [
         (f"{'without' if getattr(default, key) else 'with'} {why}",
          dataclasses.replace(default, **{key: not getattr(default, key)})) for key, why in ABLATION]
-    lines = ["| colony | ants lost % | lost in last round | ratio 20x20 (median) | ants' own 20x20 "
-             "| ratio 64x64 (median) | ants' own 64x64 | CPU ms 20x20 | CPU ms 64x64 |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    lines = ["| colony | ants lost % | lost in last round | ratio 20x20: mean (ants' own) "
+             "| ratio 64x64: mean (ants' own) | worst 64x64 | CPU ms 20x20 | CPU ms 64x64 |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for label, params in variants:
         tallies = [(c, run_case(c, "bcaca", seeds, params)) for c in chosen]
         ants = sum(t.ants for _, t in tallies)
@@ -294,7 +295,8 @@ def ablation(gen_seeds: int, seeds: int) -> list[str]:
         for size in (20, 64):
             ratios = [r for c, t in tallies if c.size == size for r in t.ratios]
             own = [r for c, t in tallies if c.size == size for r in t.colony_ratios]
-            cells.append(f"{median(ratios, '.3f')} | {median(own, '.3f')}")
+            cells.append(f"{statistics.fmean(ratios):.4f} ({statistics.fmean(own):.4f})" if ratios else "—")
+        cells.append(f"{max(r for c, t in tallies if c.size == 64 for r in t.ratios):.3f}")
         for size in (20, 64):
             cpu = [x for c, t in tallies if c.size == size for x in t.cpu]
             cells.append(f"{1000 * statistics.median(cpu):.1f}")

@@ -6,17 +6,14 @@ from dataclasses import dataclass
 
 
 @dataclass(frozen=True)
-class BcacaParams:
-    """Bayesian cellular ACA. Defaults: the paper's simulation (10 rounds of
-    30 ants, r = 0.05, RR = 3, 80-degree sector half-angle, alphas 1/3, Q = m).
-
-    mode "paper" runs DESIGN's transcription literally; "guided" the colony
-    that the exact cost-to-go guides (see bcaca.py). d0_cells: the safety
-    distance D0 of eq. 8.
+class PaperSetting:
+    """What every Bayesian cellular colony shares. Defaults: the paper's
+    simulation (10 rounds of 30 ants, r = 0.05, RR = 3, 80-degree sector
+    half-angle, alphas 1/3, Q = m). d0_cells: the safety distance D0 of eq. 8.
     q: pheromone deposit Q; None means m (ants per round), as the paper sets.
+    local_search: post-process the ants' best path (each colony says how).
     """
 
-    mode: str = "guided"
     ants: int = 30
     rounds: int = 10
     r: float = 0.05
@@ -27,6 +24,14 @@ class BcacaParams:
     q: float | None = None
     max_moves: int = 1000
     local_search: bool = True
+
+
+@dataclass(frozen=True)
+class BcacaParams(PaperSetting):
+    """The paper's colony (bcaca.py). mode "paper" runs DESIGN's transcription
+    literally; "guided" the colony that the exact cost-to-go guides."""
+
+    mode: str = "guided"
 
 
 @dataclass(frozen=True)
@@ -52,10 +57,9 @@ class ExactParams:
 
 
 @dataclass(frozen=True)
-class ColonyParams:
+class ColonyParams(PaperSetting):
     """The default BCACA (colony.py): the paper's ants, with nothing but what
-    the paper gives them. The first ten fields mean what they mean in
-    BcacaParams (the paper's setting by default).
+    the paper gives them, in the paper's setting (PaperSetting).
 
     Each switch below is one change to the paper's colony (all but ``sample``
     on by default), measured on and off in bench/planners.py --ablation:
@@ -75,16 +79,6 @@ class ColonyParams:
     goal_temperature_cells: width of the goal term, in cells of detour.
     """
 
-    ants: int = 30
-    rounds: int = 10
-    r: float = 0.05
-    rr: float = 3.0
-    half_angle_deg: float = 80.0
-    alphas: tuple[float, float, float] = (1 / 3, 1 / 3, 1 / 3)
-    d0_cells: float = 2.0
-    q: float | None = None
-    max_moves: int = 1000
-    local_search: bool = True
     learn: bool = True
     dead_ends: bool = True
     backtrack: bool = True
