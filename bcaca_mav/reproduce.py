@@ -182,8 +182,8 @@ def markdown_table(summaries: Sequence[Summary]) -> str:
     ]
     for s in summaries:
         lines.append(
-            f"| {s.map_name} | {s.planner} | {s.runs} | {100 * s.success_rate:.0f}% | {s.ants_lost_mean:.1f} "
-            f"| {s.ants_lost_pct:.1f}% | {f(s.best_length_mean, '.3f')} | {f(s.best_length_min, '.3f')} "
+            f"| {s.map_name} | {s.planner} | {s.runs} | {100 * s.success_rate:.0f}% | {s.ants_lost_mean:.2f} "
+            f"| {s.ants_lost_pct:.2f}% | {f(s.best_length_mean, '.3f')} | {f(s.best_length_min, '.3f')} "
             f"| {f(s.ratio_to_optimum, '.3f')} | {f(s.colony_ratio_to_optimum, '.3f')} "
             f"| {1000 * s.time_per_run_s:.1f} ms |")
     return "\n".join(lines) + "\n"
@@ -276,8 +276,9 @@ def write_figures(comparison: Comparison, out_dir: Path) -> list[Path]:
                 continue
             mean = per_round.mean(axis=0)
             rounds = np.arange(1, per_round.shape[1] + 1)
-            ax.bar(rounds + (i - (len(colony) - 1) / 2) * width, mean, width=width, label=planner,
-                   color=PLANNER_COLOURS.get(planner))
+            total = sum(r.ants_total for r in runs)
+            ax.bar(rounds + (i - (len(colony) - 1) / 2) * width, mean, width=width,
+                   label=f"{planner}: {int(per_round.sum())} of {total} lost", color=PLANNER_COLOURS.get(planner))
         ants = max((r.ants_per_round for r in comparison.records if r.map_name == map_name), default=30)
         ax.set_xlabel("round")
         ax.set_ylabel(f"ants lost of {ants} (mean over runs)")
