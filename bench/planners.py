@@ -253,8 +253,11 @@ def targets(chosen: list[Case], tallies: dict[tuple[str, str], Tally]) -> list[s
     lines.append(f"| at most 2% of all ants lost (bundled and 20/64 concave maps) | {share:.2f}% ({lost} of {ants}) "
                  f"| {'yes' if share <= 2 else 'no'} |")
     paper = [c for c in chosen if c.name.split(" ")[0] in PAPER_MAPS]
-    last = sum(tallies[(c.name, "bcaca")].last_round_lost for c in paper)
-    lines.append(f"| no ant lost in the last round on the paper maps | {last} | {'yes' if last == 0 else 'no'} |")
+    if paper:
+        last = sum(tallies[(c.name, "bcaca")].last_round_lost for c in paper)
+        lines.append(f"| no ant lost in the last round on the paper maps | {last} | {'yes' if last == 0 else 'no'} |")
+    else:
+        lines.append("| no ant lost in the last round on the paper maps | not run (no paper map chosen) | — |")
     for size, limit in ((20, 1.05), (64, 1.10)):
         ratios = [r for c in chosen if c.size == size and not c.name.startswith("random")
                   for r in tallies[(c.name, "bcaca")].ratios]
@@ -270,7 +273,8 @@ def targets(chosen: list[Case], tallies: dict[tuple[str, str], Tally]) -> list[s
         if wall:
             w, p = 1000 * statistics.median(wall), 1000 * statistics.median(cpu)
             lines.append(f"| at most {limit_ms} ms per run on {size}x{size} | wall {w:.1f} ms, CPU {p:.1f} ms (median; "
-                         f"worst wall {1000 * max(wall):.0f} ms) | {'yes' if p <= limit_ms else 'no'} |")
+                         f"worst wall {1000 * max(wall):.0f} ms) | processor time {'yes' if p <= limit_ms else 'no'}, "
+                         f"wall time {'yes' if w <= limit_ms else 'no'} |")
     return lines
 
 
