@@ -47,6 +47,7 @@ The ants of a round fly one after the other, as in the paper's loop (steps
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass
@@ -75,6 +76,7 @@ from bcaca_mav.planning.result import PlanResult
 from bcaca_mav.planning.sector import obstacle_terms
 from bcaca_mav.planning.shortcuts import improve_path
 
+logger = logging.getLogger(__name__)
 SQRT2 = math.sqrt(2.0)
 #: max-min pheromone bounds, as a ratio tau_max / tau_min.
 PHEROMONE_RANGE = 20.0
@@ -503,6 +505,16 @@ def plan_bcaca(
             # rule moves.py gains later cannot slip through the shortcut.
             if path_length(better) < path_length(final) - 1e-9 and path_violation(grid, better, rules) is None:
                 final = better
+    why = path_violation(grid, final, rules)
+    if why is not None:
+        # The walk knows the rules moves.py had when it was written (map, corner,
+        # turn limit); a rule added there since must not let a path through.
+        logger.error("bcaca: the ants' path breaks a move rule the walk does not model: %s", why)
+        extra["violation"] = why
+        return PlanResult(planner="bcaca", success=False, path=(), length_cells=math.inf, turns=0, max_turn_deg=0,
+                          ants_lost_per_round=tuple(lost_per_round), best_length_per_round=tuple(best_per_round),
+                          time_s=time.perf_counter() - t0, ants_per_round=params.ants,
+                          colony_best_length_cells=math.inf, extra=extra)
     turns, max_turn = path_turns(final, rules.start_heading)
     return PlanResult(
         planner="bcaca",

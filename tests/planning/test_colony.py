@@ -373,3 +373,12 @@ def test_mission_files_switch_the_colony_changes(tmp_path):
     path.write_text(base + "planner: {name: bcaca-guided, learn: false}\n")
     with pytest.raises(ConfigError, match="learn"):
         load_mission(path)
+
+
+def test_a_path_that_breaks_a_rule_the_walk_does_not_know_is_refused(monkeypatch):
+    # Stands in for a move rule added to moves.py after the walk was written.
+    monkeypatch.setattr(colony, "path_violation", lambda grid, path, rules: "step 3: too tight a turn")
+    cfg = mission("classic_g20")
+    result = plan_bcaca(cfg.grid, cfg.start, cfg.goal, cfg.rules, ColonyParams(), np.random.default_rng(0))
+    assert not result.success and result.path == ()
+    assert result.extra["violation"] == "step 3: too tight a turn"
