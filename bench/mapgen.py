@@ -36,8 +36,9 @@ class Problem:
     optimum_cells: float
 
 
-def _pocket(free: np.ndarray, rng: np.random.Generator, top: int, left: int, height: int, width: int,
-            thick: int, opening: int) -> None:
+def _pocket(
+    free: np.ndarray, rng: np.random.Generator, top: int, left: int, height: int, width: int, thick: int, opening: int
+) -> None:
     """A U of the given outer size; opening 0..3: the open side is east, north, west, south."""
     block = np.zeros((height, width), dtype=bool)
     block[:thick, :] = block[-thick:, :] = True
@@ -52,7 +53,7 @@ def _pocket(free: np.ndarray, rng: np.random.Generator, top: int, left: int, hei
         block[-thick:, thick:-thick] = False
     rows, cols = free.shape
     h, w = min(height, rows - top), min(width, cols - left)
-    free[top: top + h, left: left + w] &= ~block[:h, :w]
+    free[top : top + h, left : left + w] &= ~block[:h, :w]
 
 
 def _ell(free: np.ndarray, rng: np.random.Generator, top: int, left: int, length: int, thick: int) -> None:
@@ -89,7 +90,7 @@ def concave_map(size: int, seed: int, rules: MoveRules | None = None) -> Problem
             else:
                 _ell(free, rng, top, left, max(height, width), thick)
         for r, c in (start, goal):
-            free[max(r - 1, 0): r + 2, max(c - 1, 0): c + 2] = True
+            free[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2] = True
         grid = GridMap(free, name=f"concave{size}-{seed}")
         try:
             _, optimum = shortest_path(grid, start, goal, rules)

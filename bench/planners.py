@@ -51,10 +51,15 @@ SHARED_MAPS = REPO.parent / "shared" / "data" / "maps"
 TEST_MAPS = REPO / "tests" / "data" / "maps"  # the same arena files, for a checkout without shared/
 PAPER_MAPS = ("paper_concave", "paper_same_side")
 #: The default colony's switches, each flipped in turn by --ablation.
-ABLATION = (("learn", "shared remaining-length estimates (LRTA*)"), ("dead_ends", "dead-end marks"),
-            ("backtrack", "turning back at dead ends"), ("sample", "posterior sampling instead of argmax"),
-            ("pheromone_bounds", "max-min pheromone bounds"), ("loop_erasure", "loop erasure on the walk"),
-            ("local_search", "shortcuts along the ants' paths"))
+ABLATION = (
+    ("learn", "shared remaining-length estimates (LRTA*)"),
+    ("dead_ends", "dead-end marks"),
+    ("backtrack", "turning back at dead ends"),
+    ("sample", "posterior sampling instead of argmax"),
+    ("pheromone_bounds", "max-min pheromone bounds"),
+    ("loop_erasure", "loop erasure on the walk"),
+    ("local_search", "shortcuts along the ants' paths"),
+)
 
 
 @dataclass(frozen=True)
@@ -119,8 +124,7 @@ def random_case(size: int = 256, density: float = 0.2, seed: int = 7) -> Case:
         start = tuple(int(v) for v in cells[np.argmin(cells.sum(axis=1))])
         goal = tuple(int(v) for v in cells[np.argmax(cells.sum(axis=1))])
         try:
-            return Case(f"random{size} ({density:.0%}, turn 90)", rules, (problem(grid, start, goal, rules),),
-                        size=size)
+            return Case(f"random{size} ({density:.0%}, turn 90)", rules, (problem(grid, start, goal, rules),), size=size)
         except NoPathError:
             continue
 
@@ -128,16 +132,27 @@ def random_case(size: int = 256, density: float = 0.2, seed: int = 7) -> Case:
 def concave_case(size: int, count: int, seeds: int | None) -> Case:
     rules = MoveRules(max_turn_deg=90)
     maps = [concave_map(size, i, rules) for i in range(count)]
-    return Case(f"concave{size} x{count} (turn 90)", rules,
-                tuple(Problem(m.grid, m.start, m.goal, m.optimum_cells) for m in maps), seeds=seeds, size=size)
+    return Case(
+        f"concave{size} x{count} (turn 90)",
+        rules,
+        tuple(Problem(m.grid, m.start, m.goal, m.optimum_cells) for m in maps),
+        seeds=seeds,
+        size=size,
+    )
 
 
 def bundled_cases() -> list[Case]:
     out = []
     for path in sorted((REPO / "missions").glob("*.yaml")):
         cfg = load_mission(path)
-        out.append(Case(f"{path.stem} (turn {cfg.rules.max_turn_deg})", cfg.rules,
-                        (problem(cfg.grid, cfg.start, cfg.goal, cfg.rules),), size=max(cfg.grid.shape)))
+        out.append(
+            Case(
+                f"{path.stem} (turn {cfg.rules.max_turn_deg})",
+                cfg.rules,
+                (problem(cfg.grid, cfg.start, cfg.goal, cfg.rules),),
+                size=max(cfg.grid.shape),
+            )
+        )
     # The missions already fly these two maps at 90 degrees; the data maps are
     # run at 45, the limit at which classic_g20's optimum changes.
     for name in ("classic_g20", "turnpenalty_g20"):
@@ -215,14 +230,18 @@ def median(values: list[float], fmt: str) -> str:
 def row(name: str, case: Case, t: Tally) -> str:
     lost = f"{100 * t.lost / t.ants:.2f}" if t.ants else "—"
     colony = median(t.colony_ratios, ".3f") if t.ants else "—"
-    return (f"| {name} | {case.name} | {t.ok}/{t.runs} | {lost} | {median(t.lengths, '.2f')} "
-            f"| {median(t.ratios, '.3f')} | {colony} | {1000 * statistics.median(t.times):.1f} "
-            f"| {1000 * statistics.median(t.cpu):.1f} |")
+    return (
+        f"| {name} | {case.name} | {t.ok}/{t.runs} | {lost} | {median(t.lengths, '.2f')} "
+        f"| {median(t.ratios, '.3f')} | {colony} | {1000 * statistics.median(t.times):.1f} "
+        f"| {1000 * statistics.median(t.cpu):.1f} |"
+    )
 
 
-TABLE_HEAD = ("| planner | map | success | ants lost % | best length (median) | ratio to exact (median) "
-              "| colony's own best / exact (median) | wall ms (median) | CPU ms (median) |\n"
-              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+TABLE_HEAD = (
+    "| planner | map | success | ants lost % | best length (median) | ratio to exact (median) "
+    "| colony's own best / exact (median) | wall ms (median) | CPU ms (median) |\n"
+    "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+)
 
 
 def targets(chosen: list[Case], tallies: dict[tuple[str, str], Tally]) -> list[str]:
@@ -244,14 +263,18 @@ def targets(chosen: list[Case], tallies: dict[tuple[str, str], Tally]) -> list[s
                 aca_zero += 1
             elif lost >= theirs:
                 worse += 1
-    lines.append(f"| fewer ants lost than ACA in every run | {pairs - worse - aca_zero} of {pairs} runs fewer, "
-                 f"{worse} not fewer, {aca_zero} both lost none | {'yes' if worse == 0 else 'no'} |")
+    lines.append(
+        f"| fewer ants lost than ACA in every run | {pairs - worse - aca_zero} of {pairs} runs fewer, "
+        f"{worse} not fewer, {aca_zero} both lost none | {'yes' if worse == 0 else 'no'} |"
+    )
     scope = [c for c in chosen if c.size <= 64 and not c.name.startswith(("random", "arena"))]
     ants = sum(tallies[(c.name, "bcaca")].ants for c in scope)
     lost = sum(tallies[(c.name, "bcaca")].lost for c in scope)
     share = 100 * lost / ants if ants else math.nan
-    lines.append(f"| at most 2% of all ants lost (bundled and 20/64 concave maps) | {share:.2f}% ({lost} of {ants}) "
-                 f"| {'yes' if share <= 2 else 'no'} |")
+    lines.append(
+        f"| at most 2% of all ants lost (bundled and 20/64 concave maps) | {share:.2f}% ({lost} of {ants}) "
+        f"| {'yes' if share <= 2 else 'no'} |"
+    )
     paper = [c for c in chosen if c.name.split(" ")[0] in PAPER_MAPS]
     if paper:
         last = sum(tallies[(c.name, "bcaca")].last_round_lost for c in paper)
@@ -259,22 +282,31 @@ def targets(chosen: list[Case], tallies: dict[tuple[str, str], Tally]) -> list[s
     else:
         lines.append("| no ant lost in the last round on the paper maps | not run (no paper map chosen) | — |")
     for size, limit in ((20, 1.05), (64, 1.10)):
-        ratios = [r for c in chosen if c.size == size and not c.name.startswith("random")
-                  for r in tallies[(c.name, "bcaca")].ratios]
-        colony_r = [r for c in chosen if c.size == size and not c.name.startswith("random")
-                    for r in tallies[(c.name, "bcaca")].colony_ratios]
+        ratios = [
+            r for c in chosen if c.size == size and not c.name.startswith("random") for r in tallies[(c.name, "bcaca")].ratios
+        ]
+        colony_r = [
+            r
+            for c in chosen
+            if c.size == size and not c.name.startswith("random")
+            for r in tallies[(c.name, "bcaca")].colony_ratios
+        ]
         if ratios:
             m, own = statistics.median(ratios), statistics.median(colony_r)
-            lines.append(f"| median best / exact <= {limit} on {size}x{size} | {m:.3f} (ants' own {own:.3f}; "
-                         f"worst {max(ratios):.3f}) | {'yes' if m <= limit else 'no'} |")
+            lines.append(
+                f"| median best / exact <= {limit} on {size}x{size} | {m:.3f} (ants' own {own:.3f}; "
+                f"worst {max(ratios):.3f}) | {'yes' if m <= limit else 'no'} |"
+            )
     for size, limit_ms in ((20, 50), (256, 2000)):
         wall = [t for c in chosen if c.size == size for t in tallies[(c.name, "bcaca")].times]
         cpu = [t for c in chosen if c.size == size for t in tallies[(c.name, "bcaca")].cpu]
         if wall:
             w, p = 1000 * statistics.median(wall), 1000 * statistics.median(cpu)
-            lines.append(f"| at most {limit_ms} ms per run on {size}x{size} | wall {w:.1f} ms, CPU {p:.1f} ms (median; "
-                         f"worst wall {1000 * max(wall):.0f} ms) | processor time {'yes' if p <= limit_ms else 'no'}, "
-                         f"wall time {'yes' if w <= limit_ms else 'no'} |")
+            lines.append(
+                f"| at most {limit_ms} ms per run on {size}x{size} | wall {w:.1f} ms, CPU {p:.1f} ms (median; "
+                f"worst wall {1000 * max(wall):.0f} ms) | processor time {'yes' if p <= limit_ms else 'no'}, "
+                f"wall time {'yes' if w <= limit_ms else 'no'} |"
+            )
     return lines
 
 
@@ -285,11 +317,17 @@ def ablation(gen_seeds: int, seeds: int) -> list[str]:
     chosen = bundled_cases() + [concave_case(20, 20, gen_seeds), concave_case(64, 20, gen_seeds)]
     default = ColonyParams()
     variants = [("default", default)] + [
-        (f"{'without' if getattr(default, key) else 'with'} {why}",
-         dataclasses.replace(default, **{key: not getattr(default, key)})) for key, why in ABLATION]
-    lines = ["| colony | ants lost % | lost in last round | ratio 20x20: mean (ants' own) "
-             "| ratio 64x64: mean (ants' own) | worst 64x64 | CPU ms 20x20 | CPU ms 64x64 |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+        (
+            f"{'without' if getattr(default, key) else 'with'} {why}",
+            dataclasses.replace(default, **{key: not getattr(default, key)}),
+        )
+        for key, why in ABLATION
+    ]
+    lines = [
+        "| colony | ants lost % | lost in last round | ratio 20x20: mean (ants' own) "
+        "| ratio 64x64: mean (ants' own) | worst 64x64 | CPU ms 20x20 | CPU ms 64x64 |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for label, params in variants:
         tallies = [(c, run_case(c, "bcaca", seeds, params)) for c in chosen]
         ants = sum(t.ants for _, t in tallies)
@@ -335,24 +373,26 @@ def astar_reference(quick: bool) -> list[str]:
         optimal["exact (bcaca_mav)"] += abs(length - best) < 1e-6
         t0 = time.perf_counter()
         pf_grid.cleanup()
-        path, _ = finder.find_path(pf_grid.node(start[1], start[0]),
-                                   pf_grid.node(goal[1], goal[0]), pf_grid)
+        path, _ = finder.find_path(pf_grid.node(start[1], start[0]), pf_grid.node(goal[1], goal[0]), pf_grid)
         timings["A* (python-pathfinding)"].append(time.perf_counter() - t0)
         cells = [(node.y, node.x) for node in path]
         optimal["A* (python-pathfinding)"] += abs(path_length(cells) - best) < 1e-6
-    lines = ["| finder | arena queries | optimal | total ms | median ms |",
-             "| --- | --- | --- | --- | --- |"]
+    lines = ["| finder | arena queries | optimal | total ms | median ms |", "| --- | --- | --- | --- | --- |"]
     for name, ts in timings.items():
-        lines.append(f"| {name} | {len(queries)} | {optimal[name]}/{len(queries)} "
-                     f"| {1000 * sum(ts):.1f} | {1000 * statistics.median(ts):.2f} |")
+        lines.append(
+            f"| {name} | {len(queries)} | {optimal[name]}/{len(queries)} "
+            f"| {1000 * sum(ts):.1f} | {1000 * statistics.median(ts):.2f} |"
+        )
     return lines
 
 
 def machine() -> str:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
-    return (f"Machine: {platform.platform()}, {os.cpu_count()} CPUs "
-            f"({platform.processor() or platform.machine()}), Python "
-            f"{platform.python_version()}, numpy {np.__version__}; load average {load:.1f} at the start")
+    return (
+        f"Machine: {platform.platform()}, {os.cpu_count()} CPUs "
+        f"({platform.processor() or platform.machine()}), Python "
+        f"{platform.python_version()}, numpy {np.__version__}; load average {load:.1f} at the start"
+    )
 
 
 def warm_up(names: list[str]) -> float:
@@ -372,11 +412,13 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20, help="seeds per problem on the bundled and reference maps (default 20)")
     ap.add_argument("--gen-seeds", type=int, default=5, help="seeds per generated concave map (default 5)")
-    ap.add_argument("--maps", nargs="*", default=None,
-                    help="only the maps whose name starts with one of these (e.g. arena concave20)")
+    ap.add_argument(
+        "--maps", nargs="*", default=None, help="only the maps whose name starts with one of these (e.g. arena concave20)"
+    )
     ap.add_argument("--planners", nargs="*", default=None, help="only these planners")
-    ap.add_argument("--quick", action="store_true",
-                    help="3 seeds, 4 arena queries, 5 maps per concave size, 64x64 instead of 256x256")
+    ap.add_argument(
+        "--quick", action="store_true", help="3 seeds, 4 arena queries, 5 maps per concave size, 64x64 instead of 256x256"
+    )
     ap.add_argument("--ablation", action="store_true", help="only the ablation table of the default colony")
     args = ap.parse_args(argv)
     seeds = 3 if args.quick and args.seeds == 20 else args.seeds
@@ -386,15 +428,16 @@ def main(argv: list[str] | None = None) -> int:
     first = warm_up(names if not args.ablation else ["bcaca"])
     print(f"First run of the default colony in this process (numba cache load): {1000 * first:.0f} ms.\n")
     if args.ablation:
-        print(f"Ablation: the default colony with each change flipped in turn; bundled maps x {seeds} seeds, "
-              f"20 + 20 concave maps x {gen_seeds} seeds.\n")
+        print(
+            f"Ablation: the default colony with each change flipped in turn; bundled maps x {seeds} seeds, "
+            f"20 + 20 concave maps x {gen_seeds} seeds.\n"
+        )
         print("\n".join(ablation(gen_seeds, seeds)))
         return 0
     chosen = cases(args.quick, gen_seeds)
     if args.maps:
         chosen = [c for c in chosen if any(c.name.startswith(m) for m in args.maps)]
-    print(f"Seeds per problem: {seeds} (generated concave maps: {gen_seeds}); planner defaults "
-          "(10 rounds of 30 ants).\n")
+    print(f"Seeds per problem: {seeds} (generated concave maps: {gen_seeds}); planner defaults (10 rounds of 30 ants).\n")
     print(TABLE_HEAD)
     t0 = time.perf_counter()
     tallies: dict[tuple[str, str], Tally] = {}

@@ -511,10 +511,20 @@ def plan_bcaca(
         # turn limit); a rule added there since must not let a path through.
         logger.error("bcaca: the ants' path breaks a move rule the walk does not model: %s", why)
         extra["violation"] = why
-        return PlanResult(planner="bcaca", success=False, path=(), length_cells=math.inf, turns=0, max_turn_deg=0,
-                          ants_lost_per_round=tuple(lost_per_round), best_length_per_round=tuple(best_per_round),
-                          time_s=time.perf_counter() - t0, ants_per_round=params.ants,
-                          colony_best_length_cells=math.inf, extra=extra)
+        return PlanResult(
+            planner="bcaca",
+            success=False,
+            path=(),
+            length_cells=math.inf,
+            turns=0,
+            max_turn_deg=0,
+            ants_lost_per_round=tuple(lost_per_round),
+            best_length_per_round=tuple(best_per_round),
+            time_s=time.perf_counter() - t0,
+            ants_per_round=params.ants,
+            colony_best_length_cells=math.inf,
+            extra=extra,
+        )
     turns, max_turn = path_turns(final, rules.start_heading)
     return PlanResult(
         planner="bcaca",

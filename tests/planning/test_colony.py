@@ -74,6 +74,7 @@ def oracle_raises(monkeypatch):
     def tripwire(name):
         def call(*args, **kwargs):
             raise AssertionError(f"the default colony called {name}")
+
         return call
 
     patched = 0
@@ -112,8 +113,7 @@ def _called_files(fn):
 @pytest.mark.parametrize("mission", MISSIONS, ids=[p.stem for p in MISSIONS])
 def test_the_default_never_calls_the_exact_planner_or_a_map_search(mission, oracle_raises):
     cfg = load_mission(mission)
-    files = _called_files(lambda: plan_bcaca(cfg.grid, cfg.start, cfg.goal, cfg.rules, ColonyParams(),
-                                             np.random.default_rng(0)))
+    files = _called_files(lambda: plan_bcaca(cfg.grid, cfg.start, cfg.goal, cfg.rules, ColonyParams(), np.random.default_rng(0)))
     assert not any(f.endswith(str(Path("planning") / "exact.py")) for f in files), sorted(files)
     assert not any("scipy" in f for f in files), sorted(f for f in files if "scipy" in f)
 
@@ -128,8 +128,7 @@ def test_the_tripwire_catches_the_guided_colony(oracle_raises):
 
 def test_the_profile_hook_sees_exact_when_it_runs():
     cfg = load_mission(MISSIONS[0])
-    files = _called_files(lambda: plan_bcaca_guided(cfg.grid, cfg.start, cfg.goal, cfg.rules, None,
-                                                    np.random.default_rng(0)))
+    files = _called_files(lambda: plan_bcaca_guided(cfg.grid, cfg.start, cfg.goal, cfg.rules, None, np.random.default_rng(0)))
     assert any(f.endswith(str(Path("planning") / "exact.py")) for f in files)
 
 
@@ -175,8 +174,11 @@ def small_maps(draw):
     cells = draw(st.lists(st.sampled_from([True, True, True, False]), min_size=rows * cols, max_size=rows * cols))
     free = np.array(cells, dtype=bool).reshape(rows, cols)
     free[0, 0] = free[-1, -1] = True
-    rules = MoveRules(max_turn_deg=draw(st.sampled_from([45, 90, 135, 180])), corner_cutting=draw(st.booleans()),
-                      start_heading=draw(st.one_of(st.none(), st.integers(0, 7))))
+    rules = MoveRules(
+        max_turn_deg=draw(st.sampled_from([45, 90, 135, 180])),
+        corner_cutting=draw(st.booleans()),
+        start_heading=draw(st.one_of(st.none(), st.integers(0, 7))),
+    )
     return GridMap(free), rules, draw(st.integers(0, 2**32 - 1))
 
 
@@ -215,17 +217,17 @@ def test_shortcuts_keep_the_rules_and_the_ends_and_never_lengthen(problem, steps
 
 
 def test_a_loop_goes():
-    grid = from_rows(["....",
-                      "....",
-                      "...."])
+    grid = from_rows(["....", "....", "...."])
     loop = [(1, 0), (1, 1), (0, 1), (0, 2), (1, 2), (1, 1), (1, 2), (1, 3)]
     # A loop through (1, 1) and (1, 2) on the way east: the straight line remains.
     assert improve_path(grid, loop, MoveRules(max_turn_deg=180)) == [(1, 0), (1, 1), (1, 2), (1, 3)]
 
 
 def test_no_shortcut_through_a_blocked_corner():
+    # fmt: off
     grid = from_rows(["..",
                       "#."])
+    # fmt: on
     path = [(1, 1), (0, 1), (0, 0)]
     assert improve_path(grid, path, MoveRules(max_turn_deg=180, corner_cutting=False)) == path
     assert improve_path(grid, path, MoveRules(max_turn_deg=180, corner_cutting=True)) == [(1, 1), (0, 0)]
@@ -241,8 +243,7 @@ def test_octile_to_is_the_octile_distance(rows, cols, data):
     assert got[goal] == 0.0
 
 
-@given(tau=st.lists(st.floats(0.01, 100.0), min_size=6, max_size=6), best=st.floats(1.0, 50.0),
-       bounds=st.booleans())
+@given(tau=st.lists(st.floats(0.01, 100.0), min_size=6, max_size=6), best=st.floats(1.0, 50.0), bounds=st.booleans())
 def test_pheromone_evaporates_everywhere_and_stays_in_bounds(tau, best, bounds):
     params = ColonyParams(ants=30, pheromone_bounds=bounds)
     before = np.array(tau)
@@ -278,8 +279,7 @@ def test_what_the_colony_learns_is_never_wrong(problem):
     # The ants' graph: the rules, minus moves back into a start without heading.
     truth = exact_module.cost_to_go(grid, goal, rules, b.moves.reshape(grid.rows, grid.cols, 8))
     true_state = truth[:, :, :8].reshape(-1)
-    learned = np.maximum(memory.state_to_go.reshape(-1, 9)[:, :8].reshape(-1),
-                         np.repeat(memory.cell_to_go, 8))
+    learned = np.maximum(memory.state_to_go.reshape(-1, 9)[:, :8].reshape(-1), np.repeat(memory.cell_to_go, 8))
     goal_states = slice((goal[0] * grid.cols + goal[1]) * 8, (goal[0] * grid.cols + goal[1]) * 8 + 8)
     learned[goal_states] = 0.0
     finite = np.isfinite(true_state)
@@ -307,6 +307,7 @@ def test_no_ant_lost_in_the_last_round_on_the_paper_maps(stem):
 
 # A dead-end corridor right on the straight line: under a 90-degree limit an
 # ant that enters cannot turn round in it.
+# fmt: off
 TRAP = from_rows(["..........",
                   "..........",
                   "..#######.",
@@ -314,6 +315,7 @@ TRAP = from_rows(["..........",
                   "..#######.",
                   "..........",
                   ".........."])
+# fmt: on
 TRAP_START, TRAP_GOAL = (3, 0), (3, 9)
 
 
@@ -332,18 +334,21 @@ def test_learning_keeps_the_ants_out_of_the_concave_pocket():
     lost = {}
     for learn in (True, False):
         params = ColonyParams(learn=learn)
-        lost[learn] = sum(plan_bcaca(cfg.grid, cfg.start, cfg.goal, cfg.rules, params,
-                                     np.random.default_rng(s)).ants_lost for s in range(3))
+        lost[learn] = sum(
+            plan_bcaca(cfg.grid, cfg.start, cfg.goal, cfg.rules, params, np.random.default_rng(s)).ants_lost for s in range(3)
+        )
     assert lost[True] < lost[False], lost
 
 
 def test_a_proven_dead_start_is_no_path():
     # Under a 45-degree limit and a start heading into a closed pocket, every
     # move from the start ends in a dead end: the ants prove it and say so.
+    # fmt: off
     grid = from_rows(["#####",
                       "#...#",
                       "#####",
                       "....."])
+    # fmt: on
     rules = MoveRules(max_turn_deg=45, start_heading=0)
     with pytest.raises(NoPathError, match="dead end"):
         plan_bcaca(grid, (1, 1), (3, 4), rules, ColonyParams(ants=3, rounds=2), np.random.default_rng(0))
@@ -351,8 +356,7 @@ def test_a_proven_dead_start_is_no_path():
 
 def test_same_seed_same_plan_and_the_record_adds_up():
     cfg = mission("paper_same_side")
-    a, b = (plan_bcaca(cfg.grid, cfg.start, cfg.goal, cfg.rules, ColonyParams(), np.random.default_rng(3))
-            for _ in range(2))
+    a, b = (plan_bcaca(cfg.grid, cfg.start, cfg.goal, cfg.rules, ColonyParams(), np.random.default_rng(3)) for _ in range(2))
     assert dataclasses.replace(a, time_s=0.0, extra={}) == dataclasses.replace(b, time_s=0.0, extra={})
     assert a.ants_total == 300 and len(a.best_length_per_round) == 10
     assert a.length_cells <= a.colony_best_length_cells + 1e-9
