@@ -6,16 +6,14 @@ from dataclasses import dataclass
 
 
 @dataclass(frozen=True)
-class BcacaParams:
-    """Bayesian cellular ACA. Defaults: the paper's simulation (10 rounds of
-    30 ants, r = 0.05, RR = 3, 80-degree sector half-angle, alphas 1/3, Q = m).
-
-    mode "paper" runs DESIGN's transcription literally; "default" the improved
-    colony (see bcaca.py). d0_cells: the safety distance D0 of eq. 8.
+class PaperSetting:
+    """What every Bayesian cellular colony shares. Defaults: the paper's
+    simulation (10 rounds of 30 ants, r = 0.05, RR = 3, 80-degree sector
+    half-angle, alphas 1/3, Q = m). d0_cells: the safety distance D0 of eq. 8.
     q: pheromone deposit Q; None means m (ants per round), as the paper sets.
+    local_search: post-process the ants' best path (each colony says how).
     """
 
-    mode: str = "default"
     ants: int = 30
     rounds: int = 10
     r: float = 0.05
@@ -26,6 +24,14 @@ class BcacaParams:
     q: float | None = None
     max_moves: int = 1000
     local_search: bool = True
+
+
+@dataclass(frozen=True)
+class BcacaParams(PaperSetting):
+    """The paper's colony (bcaca.py). mode "paper" runs DESIGN's transcription
+    literally; "guided" the colony that the exact cost-to-go guides."""
+
+    mode: str = "guided"
 
 
 @dataclass(frozen=True)
@@ -48,3 +54,35 @@ class AcaParams:
 @dataclass(frozen=True)
 class ExactParams:
     """The exact planner takes no parameters."""
+
+
+@dataclass(frozen=True)
+class ColonyParams(PaperSetting):
+    """The default BCACA (colony.py): the paper's ants, with nothing but what
+    the paper gives them, in the paper's setting (PaperSetting).
+
+    Each switch below is one change to the paper's colony (all but ``sample``
+    on by default), measured on and off in bench/planners.py --ablation:
+
+    learn: ants raise a shared estimate of the distance still to go at the
+    cell they stand on, from their Moore neighbourhood (LRTA*'s rule), where
+    the straight line to the goal promised too little.
+    dead_ends: a (cell, heading) with no live move is marked dead for the colony.
+    backtrack: an ant at a dead end turns back along its own track instead of dying.
+    sample: draw the move from the posterior; off (the default): the paper's
+    argmax (eq. 12), which the ablation measured better once the ants learn.
+    pheromone_bounds: max-min bounds on tau (off: evaporation and deposit only).
+    loop_erasure: an ant that comes back to a (cell, heading) of its own path
+    drops the loop from its path.
+    local_search: the final path takes shortcuts between cells of the ants'
+    own best paths (line of sight over free cells, under the move rules).
+    goal_temperature_cells: width of the goal term, in cells of detour.
+    """
+
+    learn: bool = True
+    dead_ends: bool = True
+    backtrack: bool = True
+    sample: bool = False
+    pheromone_bounds: bool = True
+    loop_erasure: bool = True
+    goal_temperature_cells: float = 1 / 6
