@@ -1,6 +1,8 @@
-"""`bcaca-mav`: parses arguments, calls workflow, prints. No logic here.
+"""The `bcaca-mav` command: parses arguments, calls bcaca_mav.workflow, prints.
 
-Exit codes: 0 success, 2 bad input, 3 no path, 4 link or vehicle error.
+Only this module prints; what is printed for users (help, progress, the flight's
+report) is worded here. Exit codes: 0 success, 2 bad input, 3 no path, 4 link or
+vehicle error.
 """
 
 from __future__ import annotations
@@ -10,10 +12,13 @@ import json
 import logging
 import math
 import sys
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import TextIO
+
+from tqdm import tqdm
 
 from bcaca_mav import __version__
 from bcaca_mav.config import (
@@ -29,7 +34,7 @@ from bcaca_mav.config import (
 )
 from bcaca_mav.errors import BcacaMavError, ConfigError
 from bcaca_mav.grid import load_map_file
-from bcaca_mav.link.bridge import ItemReached, Position, TransferProgress
+from bcaca_mav.link.bridge import FenceBreach, ItemReached, Position, StatusText, TransferProgress
 from bcaca_mav.mission.formats.plan import write_plan
 from bcaca_mav.mission.formats.wpl import write_wpl
 from bcaca_mav.mission.items import Firmware
@@ -37,8 +42,10 @@ from bcaca_mav.mission.summary import format_summary, read_mission_file, summari
 from bcaca_mav.planning.moves import MoveRules
 from bcaca_mav.planning.result import PlanResult
 from bcaca_mav.workflow import (
+    DEFAULT_ARM_TIMEOUT_S,
     DEFAULT_SIM_SPEEDUP,
     EXPORT_FORMATS,
+    SIM_SPEEDUP_RANGE,
     build_from_config,
     connect,
     export_mission,
@@ -48,6 +55,22 @@ from bcaca_mav.workflow import (
 )
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_NO_PATH, EXIT_LINK = 0, 2, 3, 4
+
+_DESCRIPTION = """\
+Plan UAV routes over grid maps with the Bayesian cellular ant colony algorithm
+(BCACA), turn them into waypoint missions within the vehicle's turn limit, export
+them (.plan, .waypoints, GeoJSON, PNG), and upload and fly them over MAVLink on
+ArduPilot or PX4 vehicles, or on the bundled simulator (bcaca-sim)."""
+
+_EPILOG = """\
+examples:
+  bcaca-mav plan missions/classic_g20.yaml
+  bcaca-mav export missions/classic_g20.yaml -o route.plan
+  bcaca-mav fly missions/paper_concave.yaml               (the bundled simulator)
+  bcaca-mav fly missions/paper_concave.yaml --connect tcp:127.0.0.1:5760
+  bcaca-mav COMMAND --help                                 (the options of one command)
+
+exit codes: 0 success, 2 bad input, 3 no path (or an unflyable one), 4 link or vehicle error"""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -69,12 +92,16 @@ def _seed(text: str) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="bcaca-mav", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="bcaca-mav", description=_DESCRIPTION, epilog=_EPILOG,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"bcaca-mav {__version__}")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="log more (-vv: debug)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    p = sub.add_parser("plan", help="plan a path on a grid map and print it")
+    p = sub.add_parser("plan", help="plan a path on a grid map and print it",
+                       description="Plan a path from start to goal on a grid map, under the move rules (turn limit, "
+                                   "corner cutting), and print the map with the path, its length, turns and the "
+                                   "ants lost. Takes a mission file, or a map file with --start and --goal.")
     p.add_argument("mission", nargs="?", help="mission file (YAML)")
     p.add_argument("--map", dest="map_file", help="a map file instead of a mission (.map, .pgm, .png, 0/1 matrix)")
     p.add_argument("--start", help="start cell ROW,COL (with --map)")
@@ -89,9 +116,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(handler=cmd_plan)
 
-    b = sub.add_parser("bench", help="reproduce the paper's comparisons")
+    b = sub.add_parser("bench", help="reproduce the paper's comparisons",
+                       description="Reproduce the comparisons of the BCACA paper.")
     bench_sub = b.add_subparsers(dest="bench", metavar="BENCH", parser_class=_Parser, required=True)
-    bp = bench_sub.add_parser("paper", help="traditional ACA vs BCACA on the paper's maps: table and figures")
+    bp = bench_sub.add_parser("paper", help="traditional ACA vs BCACA on the paper's maps: table and figures",
+                              description="Run the traditional ACA and BCACA on the paper's two maps, many seeds "
+                                          "each, and write the comparison table, results.json and figures.")
     bp.add_argument("--runs", type=_positive_int, default=50, help="runs per planner and map (default 50)")
     bp.add_argument("--seed", type=_seed, default=0, help="seed of run 0; run i uses seed + i (default 0)")
     bp.add_argument("--out", default="paper-results", help="output folder (default paper-results)")
@@ -100,7 +130,9 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--no-figures", action="store_true", help="only the table and results.json")
     bp.set_defaults(handler=cmd_bench_paper)
 
-    e = sub.add_parser("export", help="plan, build the waypoint mission and write it to a file")
+    e = sub.add_parser("export", help="plan, build the waypoint mission and write it to a file",
+                       description="Plan, build the waypoint mission and write it as a QGroundControl .plan, "
+                                   "a QGC WPL 110 .waypoints, GeoJSON or a PNG picture. Nothing is sent to a vehicle.")
     e.add_argument("mission", help="mission file (YAML) with geo and vehicle sections")
     e.add_argument("--format", choices=EXPORT_FORMATS,
                    help="file format (default: from the output's suffix)")
@@ -110,13 +142,16 @@ def build_parser() -> argparse.ArgumentParser:
     add_planner_options(e)
     e.set_defaults(handler=cmd_export)
 
-    s = sub.add_parser("show", help="print a readable summary of a .plan or .waypoints file")
+    s = sub.add_parser("show", help="print a readable summary of a .plan or .waypoints file",
+                       description="Print a mission file's items, legs, length and estimated flight time.")
     s.add_argument("file", help="a .plan, .waypoints or .geojson mission file")
     s.add_argument("--firmware", choices=("ardupilot", "px4"), default="ardupilot",
                    help=".waypoints only: px4 takes line 0 as home, not an item (default ardupilot)")
     s.set_defaults(handler=cmd_show)
 
-    u = sub.add_parser("upload", help="upload a mission to a vehicle and verify it by reading it back")
+    u = sub.add_parser("upload", help="upload a mission to a vehicle and verify it by reading it back",
+                       description="Upload a mission (planned now from a mission file, or a .plan / .waypoints "
+                                   "file as it is) to a vehicle over MAVLink, then read it back and compare.")
     u.add_argument("file", help="mission file (YAML, planned now), or a .plan or .waypoints file")
     add_link_options(u, required=True)
     u.add_argument("--fence", action="store_true", help="upload the geofence too")
@@ -124,22 +159,37 @@ def build_parser() -> argparse.ArgumentParser:
     add_planner_options(u)
     u.set_defaults(handler=cmd_upload)
 
-    d = sub.add_parser("download", help="download the vehicle's mission, fence and rally points")
+    d = sub.add_parser("download", help="download the vehicle's mission, fence and rally points",
+                       description="Download the vehicle's mission, fence and rally points into a .plan or "
+                                   ".waypoints file.")
     add_link_options(d, required=True)
     d.add_argument("-o", "--output", required=True, help="output file: .plan or .waypoints")
     d.set_defaults(handler=cmd_download)
 
-    c = sub.add_parser("clear", help="clear the vehicle's mission, fence and rally points")
+    c = sub.add_parser("clear", help="clear the vehicle's mission, fence and rally points",
+                       description="Clear the vehicle's mission, fence and rally points.")
     add_link_options(c, required=True)
     c.set_defaults(handler=cmd_clear)
 
     f = sub.add_parser("fly", help="plan, upload, verify, arm, fly the mission and report (the bundled "
-                                   "simulator unless --connect)")
+                                   "simulator unless --connect)",
+                       description="Plan the mission, upload and verify it, wait until the vehicle can arm, arm, "
+                                   "start the mission and follow it to the landing, printing the vehicle's messages. "
+                                   "Reports waypoints reached, airborne time on the vehicle's clock, the track "
+                                   "length, and whether the flown track stayed out of every obstacle cell. Exits 4 "
+                                   "when the flight did not end as planned or could not be checked (no track, or "
+                                   "gaps in it), or the vehicle reported a fence breach. Without --connect the "
+                                   "bundled simulator is started at the mission's start cell and stopped afterwards.")
     f.add_argument("mission", help="mission file (YAML) with geo and vehicle sections")
     add_link_options(f, required=False)
     f.add_argument("--fence", action="store_true", help="upload the geofence too")
-    f.add_argument("--speedup", type=_positive_float, default=DEFAULT_SIM_SPEEDUP,
-                   help=f"the bundled simulator's speed-up (default {DEFAULT_SIM_SPEEDUP:g})")
+    f.add_argument("--speedup", type=_speedup, default=DEFAULT_SIM_SPEEDUP,
+                   help=f"the bundled simulator's speed-up, {SIM_SPEEDUP_RANGE[0]:g}..{SIM_SPEEDUP_RANGE[1]:g} "
+                        f"(default {DEFAULT_SIM_SPEEDUP:g})")
+    f.add_argument("--arm-timeout-s", type=_positive_float, default=DEFAULT_ARM_TIMEOUT_S,
+                   help="how long to wait for a vehicle that is not ready to arm yet (e.g. ArduPilot's PreArm "
+                        f"checks while it boots), asking again every second (default {DEFAULT_ARM_TIMEOUT_S:g})")
+    f.add_argument("--no-verify", action="store_true", help="skip the read-back comparison after the upload")
     f.add_argument("--flight-timeout-s", type=_positive_float, default=600.0,
                    help="give up following the flight after this many seconds (default 600)")
     add_planner_options(f)
@@ -173,18 +223,47 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _speedup(text: str) -> float:
+    low, high = SIM_SPEEDUP_RANGE
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number in {low:g}..{high:g}, got {text!r}") from None
+    if not (math.isfinite(value) and low <= value <= high):
+        raise argparse.ArgumentTypeError(f"must be a number in {low:g}..{high:g}, got {text!r}")
+    return value
+
+
 def _types_text(counts: dict) -> str:
     return ", ".join(f"{n} {mt.name.lower()}" for mt, n in counts.items())
 
 
+def _bar(desc: str, total: int, unit: str, stream: TextIO | None = None) -> tqdm:
+    """A progress bar on stderr, redrawn in place on a terminal and not drawn at all
+    elsewhere (tqdm's disable=None): a pipe or a CI log gets no redraws."""
+    return tqdm(total=total, desc=desc, unit=unit, file=stream if stream is not None else sys.stderr,
+                disable=None, leave=True, dynamic_ncols=True)
+
+
+class _UploadBars:
+    """One bar per mission type being transferred."""
+
+    def __init__(self) -> None:
+        self.bars: dict[object, tqdm] = {}
+
+    def __call__(self, p: TransferProgress) -> None:
+        bar = self.bars.get(p.mission_type)
+        if bar is None or getattr(bar, "_closed", False):
+            bar = self.bars[p.mission_type] = _bar(f"upload {p.mission_type.name.lower()}", p.total, "item")
+        bar.total = p.total
+        bar.update(max(0, min(p.done, p.total) - bar.n))
+        if p.done >= p.total:
+            bar.close()
+            bar._closed = True  # type: ignore[attr-defined]
+
+
 def _upload_bar() -> Callable[[TransferProgress], None]:
-    bars: dict[object, ProgressBar] = {}
-
-    def on_progress(p: TransferProgress) -> None:
-        bar = bars.setdefault(p.mission_type, ProgressBar(f"upload {p.mission_type.name.lower():7s}"))
-        bar(p.done, p.total)
-
-    return on_progress
+    return _UploadBars()
 
 
 def cmd_upload(args: argparse.Namespace) -> int:
@@ -219,56 +298,95 @@ def cmd_clear(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-class _FlightProgress:
-    """Waypoints reached and distance flown, on one line."""
+class _FlightView:
+    """The flight as it goes: the vehicle's messages as lines on stdout, waypoints
+    reached and distance flown on a bar (stderr, terminals only)."""
 
-    def __init__(self, waypoints: int):
-        self.bar = ProgressBar("flight        ")
+    #: A message the vehicle repeats (PreArm reasons, once per arm attempt) is shown
+    #: again only after this long.
+    REPEAT_AFTER_S = 10.0
+
+    def __init__(self, items: int, clock: Callable[[], float] = time.monotonic) -> None:
+        self.bar: tqdm | None = None
+        self.total = items
         self.reached: set[int] = set()
-        self.total = waypoints
         self.distance_m = 0.0
+        self._clock = clock
+        self._shown: dict[str, float] = {}
 
     def __call__(self, event: object) -> None:
-        if isinstance(event, ItemReached):
+        if isinstance(event, StatusText):
+            self._say(f"vehicle: {event.text}")
+        elif isinstance(event, FenceBreach):
+            if f"vehicle: {event.description}" not in self._shown:
+                self._say(f"vehicle: {event.description}")
+        elif isinstance(event, ItemReached):
             self.reached.add(event.seq)
+            self._draw()
         elif isinstance(event, Position):
             self.distance_m = event.distance_m
-        else:
+            self._draw()
+
+    def _say(self, line: str) -> None:
+        now = self._clock()
+        if now - self._shown.get(line, -math.inf) < self.REPEAT_AFTER_S:
             return
-        self.bar(min(len(self.reached), self.total), self.total, f"items reached, {self.distance_m:.0f} m flown",
-                 final=False)
+        self._shown[line] = now
+        tqdm.write(one_line(line), file=sys.stdout)
+
+    def _draw(self) -> None:
+        if self.bar is None:
+            self.bar = _bar("flight", self.total, "item")
+        self.bar.update(min(len(self.reached), self.total) - self.bar.n)
+        self.bar.set_postfix_str(f"{self.distance_m:.0f} m flown", refresh=False)
+
+    def finish(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
 def cmd_fly(args: argparse.Namespace) -> int:
     config = load_mission(args.mission, planner=args.planner, seed=args.seed)
     result, mission = build_from_config(config, fence=args.fence)
-    progress = _FlightProgress(len(mission.items))
+    view = _FlightView(len(mission.items))
     where = args.connect or f"the bundled simulator at {args.speedup:g}x"
     print(f"planned {result.length_cells:.2f} cells with {result.planner} "
           f"({result.ants_lost} of {result.ants_total} ants lost); {len(mission.items)} mission items; "
-          f"flying on {where}")
-    report = fly(config, connect_url=args.connect, fence=args.fence, speedup=args.speedup,
-                 signing_key=args.signing_key, timeout_s=args.flight_timeout_s, fast_recovery=args.fast_recovery,
-                 heartbeat_timeout_s=args.heartbeat_timeout_s, baud=args.baud, allow_remote=args.allow_remote,
-                 on_upload=_upload_bar(), on_flight=progress, result=result, mission=mission)
-    progress.bar.finish()
+          f"flying on {where}", flush=True)
+    try:
+        report = fly(config, connect_url=args.connect, fence=args.fence, speedup=args.speedup,
+                     signing_key=args.signing_key, timeout_s=args.flight_timeout_s,
+                     fast_recovery=args.fast_recovery, heartbeat_timeout_s=args.heartbeat_timeout_s, baud=args.baud,
+                     allow_remote=args.allow_remote, arm_timeout_s=args.arm_timeout_s, verify=not args.no_verify,
+                     on_upload=_upload_bar(), on_flight=view, result=result, mission=mission)
+    finally:
+        view.finish()
     flight = report.flight
-    print(f"uploaded {_types_text(report.upload.counts)} items, read back and identical")
+    print(f"uploaded {_types_text(report.upload.counts)} items"
+          + (", read back and identical" if report.upload.verified else "; not verified (--no-verify)"))
+    completed = f"completed ({flight.completed_by})" if flight.mission_completed else "NOT completed"
     print(f"waypoints reached: {len(set(flight.waypoints_reached))} of {len(mission.items)} items "
-          f"({report.waypoints_total} waypoints); mission {'completed' if flight.mission_completed else 'NOT completed'}")
-    print(f"flight time: {flight.flight_time_s:.1f} s; track length: {flight.distance_m:.0f} m; "
-          f"{'landed' if flight.landed else 'still airborne'}, {'disarmed' if flight.disarmed else 'armed'}")
-    if report.stayed_clear:
+          f"({report.waypoints_total} waypoints); mission {completed}")
+    airborne = "unknown (the vehicle sent no clock)" if flight.flight_time_s is None \
+        else f"{flight.flight_time_s:.1f} s airborne (vehicle clock)"
+    landed = f"landed ({flight.landed_by})" if flight.landed else "NOT seen to land"
+    print(f"flight time: {airborne}; track: {flight.distance_m:.0f} m, {len(flight.track)} positions; "
+          f"{landed}, {'disarmed' if flight.disarmed else 'armed'}"
+          + ("; gave up following it (--flight-timeout-s)" if flight.timed_out else ""))
+    if not report.track_checked:
+        print(f"the flown track was NOT checked against the obstacle cells: {report.track_problem}")
+    elif report.stayed_clear:
         print("the flown track stayed out of every obstacle cell")
     else:
         cells = " ".join(f"{r},{c}" for r, c in report.obstacle_cells_entered[:10])
         print(f"the flown track entered {len(report.obstacle_cells_entered)} obstacle or off-map cells: {cells}")
     if report.fence_breaches:
-        print(f"the simulator reported {report.fence_breaches} fence breaches")
-    ok = flight.mission_completed and flight.landed and report.stayed_clear and not flight.timed_out
-    if not ok:
-        print("bcaca-mav: fly: the flight did not end as planned (see above)", file=sys.stderr)
-    return EXIT_OK if ok else EXIT_LINK
+        print(f"fence breached {len(report.fence_breaches)} times; first: {report.fence_breaches[0]}")
+    if report.ok:
+        return EXIT_OK
+    why = "the flown track was not checked" if not report.track_checked else "the flight did not end as planned"
+    print(f"bcaca-mav: fly: {why} (see above)", file=sys.stderr)
+    return EXIT_LINK
 
 
 def _positive_int(text: str) -> int:
@@ -287,31 +405,19 @@ def bundled_missions_dir() -> Path:
     return here if here.is_dir() else Path("missions")
 
 
-class ProgressBar:
-    """A one-line progress bar, redrawn in place; drawn only on a terminal,
-    so that piped output and logs stay clean."""
+def _counter_bar(desc: str, unit: str) -> Callable[[int, int], None]:
+    """progress(done, total) drawn as a bar (see _bar)."""
+    bars: list[tqdm] = []
 
-    def __init__(self, label: str, width: int = 30, stream: TextIO | None = None,
-                 enabled: bool | None = None):
-        self.label, self.width = label, width
-        self.stream = stream if stream is not None else sys.stderr
-        self.enabled = self.stream.isatty() if enabled is None else enabled
-        self._open = False
+    def progress(done: int, total: int) -> None:
+        if not bars:
+            bars.append(_bar(desc, total, unit))
+        bar = bars[0]
+        bar.update(done - bar.n)
+        if done >= total:
+            bar.close()
 
-    def __call__(self, done: int, total: int, extra: str = "", final: bool = True) -> None:
-        if not self.enabled:
-            return
-        filled = int(self.width * min(done, total) / max(total, 1))
-        print(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] {done}/{total} {extra}",
-              end="", file=self.stream, flush=True)
-        self._open = True
-        if final and done >= total:
-            self.finish()
-
-    def finish(self) -> None:
-        if self._open:
-            print(file=self.stream, flush=True)
-            self._open = False
+    return progress
 
 
 def cmd_bench_paper(args: argparse.Namespace) -> int:
@@ -320,7 +426,7 @@ def cmd_bench_paper(args: argparse.Namespace) -> int:
     missions_dir = Path(args.missions) if args.missions else bundled_missions_dir()
     missions = reproduce.load_paper_missions(missions_dir)
     comparison = reproduce.run_comparison(missions, args.runs, base_seed=args.seed,
-                                          progress=ProgressBar("runs"))
+                                          progress=_counter_bar("runs", "run"))
     out = Path(args.out)
     written = reproduce.write_report(comparison, out, figures=not args.no_figures)
     print(reproduce.markdown_table(reproduce.summarise(comparison)), end="")

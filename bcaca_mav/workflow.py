@@ -79,8 +79,10 @@ def export_mission(config: MissionConfig, fmt: str, out: str | Path, *, fence: b
 
 # -- the vehicle side: upload, download, clear, fly ------------------------------------
 
-#: Speed-up of the bundled simulator when `fly` starts it itself.
-DEFAULT_SIM_SPEEDUP = 50.0
+#: Speed-up of the bundled simulator when `fly` starts it itself. Faster, a stall
+#: of the machine of a tenth of a second would leave seconds of the flight without
+#: a position, and the track unchecked (MAX_TRACK_GAP_S).
+DEFAULT_SIM_SPEEDUP = 20.0
 
 
 def build_from_config(config: MissionConfig, *, fence: bool = False) -> tuple[PlanResult, Mission]:
@@ -112,14 +114,29 @@ def connect(url: str, *, timeout_s: float = 10.0, signing_key: str | None = None
                           fast_recovery=fast_recovery, allow_remote=allow_remote)
 
 
+#: The bundled simulator's speed-up range (sim.SimulatorConfig checks the same).
+SIM_SPEEDUP_RANGE = (0.01, 10000.0)
+#: How long `fly` waits for the vehicle to become armable (ArduCopter SITL at
+#: SPEEDUP=1 refuses with "PreArm: ..." for some 23 s after boot).
+DEFAULT_ARM_TIMEOUT_S = 30.0
+#: A flight with a longer stretch than this without a position (vehicle clock,
+#: take-off to landing) was not checked against the obstacles. Between samples
+#: the check follows the straight line, which is what the vehicle flies between
+#: turns; 5 s at 10 m/s is one short leg. A simulator that caps its telemetry at a
+#: wall rate (bcaca-sim: 10 Hz) sends a position every 2 s at 20x.
+MAX_TRACK_GAP_S = 5.0
+
+
 @dataclass(frozen=True)
 class FlyReport:
     """The whole job: the plan, the mission, the upload and the flight.
 
     obstacle_cells_entered: cells of the map, in the order first entered, that
-    the flown track passed over and that are obstacles (or off the map); empty
-    when the track stayed out of them. The track is checked between samples
-    too, at a quarter of a cell.
+    the flown track passed over and that are obstacles (or off the map). The
+    track is checked between samples too, at a quarter of a cell; it counts as
+    checked only when it covers the flight (``track_problem`` says why not).
+    fence_breaches: what the vehicle reported (STATUSTEXT, FENCE_STATUS), or the
+    bundled simulator recorded.
     """
 
     result: PlanResult
@@ -128,17 +145,42 @@ class FlyReport:
     flight: FlightReport
     waypoints_total: int
     obstacle_cells_entered: tuple[tuple[int, int], ...]
-    fence_breaches: int | None  # from the bundled simulator; None on another vehicle
+    fence_breaches: tuple[str, ...]
+    track_problem: str = ""
+
+    @property
+    def track_checked(self) -> bool:
+        return not self.track_problem
 
     @property
     def stayed_clear(self) -> bool:
-        return not self.obstacle_cells_entered
+        """The track covers the flight and stayed out of every obstacle cell."""
+        return self.track_checked and not self.obstacle_cells_entered
+
+    @property
+    def ok(self) -> bool:
+        """The flight ended as planned, and that was checked."""
+        f = self.flight
+        return f.mission_completed and f.landed and not f.timed_out and self.stayed_clear and not self.fence_breaches
+
+
+def track_problem(flight: FlightReport, max_gap_s: float = MAX_TRACK_GAP_S) -> str:
+    """Why the flown track cannot be checked against the map ("" when it can)."""
+    gap_s = flight.largest_track_gap_s
+    if gap_s is None:
+        return "the vehicle sent no position"
+    if len(flight.track) < 2:
+        return "the vehicle sent a single position"
+    if gap_s > max_gap_s:
+        return f"the track has a {gap_s:.1f} s gap in flight (vehicle clock; at most {max_gap_s:g} s checks)"
+    return ""
 
 
 def fly(config: MissionConfig, *, connect_url: str | None = None, fence: bool = False,
         speedup: float = DEFAULT_SIM_SPEEDUP, signing_key: str | None = None, timeout_s: float = 600.0,
         fast_recovery: bool = False, heartbeat_timeout_s: float = 10.0, baud: int = 57600,
-        allow_remote: bool = False, on_upload: Callable[[TransferProgress], None] | None = None,
+        allow_remote: bool = False, arm_timeout_s: float = DEFAULT_ARM_TIMEOUT_S, verify: bool = True,
+        on_upload: Callable[[TransferProgress], None] | None = None,
         on_flight: Callable[[FlightEvent], None] | None = None,
         result: PlanResult | None = None, mission: Mission | None = None) -> FlyReport:
     """Plan -> build -> upload -> verify -> arm -> AUTO -> follow to the end.
@@ -146,32 +188,27 @@ def fly(config: MissionConfig, *, connect_url: str | None = None, fence: bool = 
     Without ``connect_url`` the bundled simulator is started on loopback at the
     mission's start cell (home), at ``speedup`` times real time, and stopped
     afterwards. ``result`` and ``mission`` skip planning and building when the
-    caller has done them already."""
+    caller has done them already. Arming waits up to ``arm_timeout_s`` for a
+    vehicle that is not ready yet. ``on_flight`` gets the vehicle's STATUSTEXT
+    and the flight's events from the first arm attempt on."""
     if result is None or mission is None:
         result, mission = build_from_config(config, fence=fence)
     assert config.geo is not None
     sim = None
     if connect_url is None:
-        from sim import Simulator, SimulatorConfig
-
-        home = mission.home or _start_home(config)
-        sim = Simulator(SimulatorConfig(
-            listen="udpin:127.0.0.1:0", firmware=config.vehicle.firmware,
-            vehicle_type=config.vehicle.vehicle_type, home=home, speedup=speedup,
-            # Telemetry keeps its simulated-time rate (GLOBAL_POSITION_INT at 4 Hz)
-            # at any speed-up: the flown track is checked against the obstacles.
-            telemetry_max_hz=min(1000.0, max(10.0, 4.0 * speedup)),
-        )).start()
+        sim = _start_simulator(config, mission, speedup)
         connect_url = sim.connect_url
         log.info("started the bundled simulator on %s at %gx", connect_url, speedup)
     try:
         with connect(connect_url, timeout_s=heartbeat_timeout_s, signing_key=signing_key, baud=baud,
                      fast_recovery=fast_recovery, allow_remote=allow_remote) as bridge:
-            upload = bridge.upload(mission, on_progress=on_upload)
-            bridge.arm()
+            upload = bridge.upload(mission, verify=verify, on_progress=on_upload)
+            bridge.arm(armable_timeout_s=arm_timeout_s, on_event=on_flight)
             bridge.start_mission()
-            flight = bridge.monitor(timeout_s=timeout_s, on_event=on_flight)
-        breaches = len(sim.vehicle(sim.config.sysid).fence_breaches) if sim is not None else None
+            flight = bridge.monitor(timeout_s=timeout_s, on_event=on_flight, mission=mission)
+        breaches = flight.fence_breaches
+        if sim is not None and not breaches:
+            breaches = tuple(b.description for b in sim.vehicle(sim.config.sysid).fence_breaches)
     finally:
         if sim is not None:
             sim.stop()
@@ -180,7 +217,26 @@ def fly(config: MissionConfig, *, connect_url: str | None = None, fence: bool = 
     if mission.firmware is Firmware.ARDUPILOT and mission.items:
         waypoints -= int(mission.items[0].command == mavlink.MAV_CMD_NAV_WAYPOINT)  # home
     return FlyReport(result=result, mission=mission, upload=upload, flight=flight,
-                     waypoints_total=waypoints, obstacle_cells_entered=entered, fence_breaches=breaches)
+                     waypoints_total=waypoints, obstacle_cells_entered=entered, fence_breaches=breaches,
+                     track_problem=track_problem(flight))
+
+
+def _start_simulator(config: MissionConfig, mission: Mission, speedup: float):
+    """The bundled simulator at the mission's home. Its settings are checked by the
+    simulator (ValueError); here that becomes a ConfigError, one line."""
+    from sim import Simulator, SimulatorConfig
+
+    home = mission.home or _start_home(config)
+    try:
+        return Simulator(SimulatorConfig(
+            listen="udpin:127.0.0.1:0", firmware=config.vehicle.firmware,
+            vehicle_type=config.vehicle.vehicle_type, home=home, speedup=speedup,
+            # Telemetry keeps its simulated-time rate (GLOBAL_POSITION_INT at 4 Hz)
+            # at any speed-up: the flown track is checked against the obstacles.
+            telemetry_max_hz=min(1000.0, max(10.0, 4.0 * speedup)),
+        )).start()
+    except ValueError as exc:
+        raise ConfigError(f"{config.source}: the bundled simulator: {exc}") from None
 
 
 def _start_home(config: MissionConfig) -> tuple[float, float, float]:
@@ -191,7 +247,8 @@ def _start_home(config: MissionConfig) -> tuple[float, float, float]:
 
 def obstacle_cells_on_track(config: MissionConfig,
                             track: Sequence[tuple[float, float, float]]) -> tuple[tuple[int, int], ...]:
-    """Obstacle (or off-map) cells under the track, densified to a quarter cell."""
+    """Obstacle (or off-map) cells under the track, densified to a quarter cell. An
+    empty track enters none, and proves nothing: see track_problem()."""
     if config.geo is None or len(track) == 0:
         return ()
     lat = np.array([p[0] for p in track])

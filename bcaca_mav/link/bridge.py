@@ -17,6 +17,7 @@ Units: degrees, metres, seconds, as the names say.
 from __future__ import annotations
 
 import logging
+import math
 import os
 import threading
 import time
@@ -30,9 +31,20 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from bcaca_mav.errors import ConfigError, LinkError, MissionTransferError
 from bcaca_mav.link.command import CommandSender
 from bcaca_mav.link.connection import Beater, Codec, open_connection, wait_vehicle_heartbeat
-from bcaca_mav.link.monitor import FlightEvent, FlightReport, FlightTracker, ItemReached, MissionCurrent, Position
+from bcaca_mav.link.monitor import (
+    FenceBreach,
+    FlightEvent,
+    FlightReport,
+    FlightTracker,
+    ItemReached,
+    LandedState,
+    MissionCurrent,
+    Position,
+    StatusText,
+)
 from bcaca_mav.link.results import MissionResult
-from bcaca_mav.link.signing import load_signing_key
+from bcaca_mav.link.signing import SigningCounters, load_signing_key
+from bcaca_mav.link.telemetry import TelemetryProfile, profile_for
 from bcaca_mav.link.transfer import (
     DEFAULT_ITEM_TIMEOUT_S,
     DEFAULT_RETRIES,
@@ -52,12 +64,17 @@ from bcaca_mav.mission.items import Firmware, Mission, MissionItem, MissionType
 __all__ = [
     "Bridge",
     "Codec",
+    "FenceBreach",
     "FlightEvent",
     "FlightReport",
     "ItemReached",
+    "LandedState",
     "LinkUrl",
     "MissionCurrent",
     "Position",
+    "SigningCounters",
+    "StatusText",
+    "TelemetryRequest",
     "TransferProgress",
     "UploadReport",
     "load_signing_key",
@@ -74,6 +91,15 @@ TRANSFER_SPIN_S = 0.002
 # up early would leave the user not knowing what the vehicle holds.
 READBACK_PATIENCE = 4
 _SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+#: How often arm() asks again while the vehicle is not ready (its PreArm checks fail).
+ARM_RETRY_S = 1.0
+#: After the disarm, how long monitor() still listens for the vehicle's landed state.
+LANDED_SETTLE_S = 1.5
+# A stream request the vehicle does not answer is not worth the full command
+# timeout: the monitor then falls back to REQUEST_DATA_STREAM.
+_STREAM_COMMAND = {"timeout_s": 0.5, "retries": 1}
+# Refusals that mean "not now": arming is asked again until the armable timeout.
+_NOT_YET = frozenset({"TEMPORARILY_REJECTED", "FAILED", "DENIED"})
 _MISSION_MESSAGES = frozenset(
     {
         "MISSION_REQUEST",
@@ -95,6 +121,15 @@ class TransferProgress:
     mission_type: MissionType
     done: int
     total: int
+
+
+@dataclass(frozen=True)
+class TelemetryRequest:
+    """What the vehicle was asked to stream for the flight monitor, and how it answered."""
+
+    accepted: tuple[str, ...]  # SET_MESSAGE_INTERVAL accepted for these messages
+    refused: tuple[str, ...]  # refused or not answered
+    data_streams: tuple[int, ...]  # MAV_DATA_STREAM ids then asked for with REQUEST_DATA_STREAM
 
 
 @dataclass(frozen=True)
@@ -140,7 +175,14 @@ class Bridge:
         self._heartbeat = heartbeat
         self._rtt: tuple[float, float] | None = None  # measured by each transfer, reused by the next
         self._latest: dict[str, object] = {}
-        self._flight_log: deque | None = None  # flight messages kept for monitor()
+        self.telemetry_profile: TelemetryProfile = profile_for(self.firmware)
+        self.telemetry: TelemetryRequest | None = None  # set by request_telemetry()
+        # From arm() to the end of monitor(): the flight's messages become events,
+        # handed to the listener, or kept until monitor() has one.
+        self._tracker: FlightTracker | None = None
+        self._listener: Callable[[FlightEvent], None] | None = None
+        self._pending: deque = deque()
+        self._last_arm_reason: str | None = None
         self._send_lock = threading.Lock()
         self._stop = threading.Event()
         self._beater: threading.Thread | None = None
@@ -399,6 +441,19 @@ class Bridge:
         retries: int = 3,
     ) -> None:
         """COMMAND_LONG until COMMAND_ACK ACCEPTED; anything else raises LinkError."""
+        result = self.command_result(command, params, timeout_s=timeout_s, retries=retries)
+        if result != "ACCEPTED":
+            raise LinkError(f"{_command_name(command)} refused: {result}")
+
+    def command_result(
+        self,
+        command: int,
+        params: Sequence[float] = (),
+        *,
+        timeout_s: float = 1.0,
+        retries: int = 3,
+    ) -> str:
+        """COMMAND_LONG until its COMMAND_ACK: the MAV_RESULT name, or "TIMEOUT"."""
         sender = CommandSender(
             command,
             params,
@@ -410,16 +465,89 @@ class Bridge:
         self._send_all(sender.start(time.monotonic()))
         while not sender.finished:
             self._step(sender)
-        if sender.result != "ACCEPTED":
-            name = mavlink.enums["MAV_CMD"].get(command)
-            label = name.name if name is not None else str(command)
-            raise LinkError(f"{label} refused: {sender.result}")
+        assert sender.result is not None
+        return sender.result
 
-    def arm(self, *, timeout_s: float = 5.0) -> None:
-        """Arm, confirmed by HEARTBEAT; from here on monitor() sees the whole flight."""
-        self._flight_log = deque()
-        self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,))
+    def request_telemetry(self) -> TelemetryRequest:
+        """Ask the vehicle for what the flight monitor reads (see bcaca_mav.link.telemetry):
+        SET_MESSAGE_INTERVAL per message, then REQUEST_DATA_STREAM for the streams that
+        hold a refused one, where the firmware has them. arm() does this unless done."""
+        profile = self.telemetry_profile
+        accepted: list[str] = []
+        refused: set[int] = set()
+        answered = False
+        for row in profile.intervals:
+            result = self.command_result(
+                mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (row.message_id, row.interval_s * 1e6), **_STREAM_COMMAND
+            )
+            if result == "TIMEOUT" and not answered:
+                # No answer to the first request: the vehicle does not know the command.
+                refused = {r.message_id for r in profile.intervals}
+                accepted.clear()
+                break
+            answered = True
+            if result == "ACCEPTED":
+                accepted.append(row.name)
+            else:
+                refused.add(row.message_id)
+        streams = profile.data_stream_rates_hz(refused) if profile.data_streams else {}
+        for stream_id, rate_hz in streams.items():
+            self._send_all(
+                [
+                    mavlink.MAVLink_request_data_stream_message(
+                        self.target_system, self.target_component, stream_id, max(1, math.ceil(rate_hz)), 1
+                    )
+                ]
+            )
+        self.telemetry = TelemetryRequest(
+            accepted=tuple(accepted),
+            refused=tuple(r.name for r in profile.intervals if r.message_id in refused),
+            data_streams=tuple(streams),
+        )
+        log.info(
+            "telemetry: intervals accepted for %s; refused for %s; data streams %s",
+            ", ".join(self.telemetry.accepted) or "none",
+            ", ".join(self.telemetry.refused) or "none",
+            ", ".join(map(str, self.telemetry.data_streams)) or "none",
+        )
+        return self.telemetry
+
+    def arm(
+        self,
+        *,
+        timeout_s: float = 5.0,
+        armable_timeout_s: float = 0.0,
+        on_event: Callable[[FlightEvent], None] | None = None,
+    ) -> None:
+        """Arm, confirmed by HEARTBEAT; from here on monitor() sees the whole flight.
+
+        A vehicle that is not ready yet (ArduPilot refuses with a STATUSTEXT
+        "PreArm: ..." until its EKF and GPS are) is asked again every
+        ARM_RETRY_S for up to ``armable_timeout_s``; then LinkError carries the
+        vehicle's last reason. The vehicle's STATUSTEXT and the flight's other
+        events go to ``on_event`` as they come (and to monitor()'s listener later).
+        Asks for the monitor's telemetry first, unless request_telemetry() was called."""
+        if self.telemetry is None:
+            self.request_telemetry()
+        self._track(on_event)
+        self._last_arm_reason = None
+        started = time.monotonic()
+        while True:
+            result = self.command_result(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,))
+            if result == "ACCEPTED":
+                break
+            waited_s = time.monotonic() - started
+            if result not in _NOT_YET or waited_s + ARM_RETRY_S > armable_timeout_s:
+                if self._last_arm_reason is None:
+                    self._pump(0.3)  # the reason may follow the COMMAND_ACK
+                raise LinkError(self._arm_refusal(result, waited_s))
+            self._pump(ARM_RETRY_S)
         self._wait_for(lambda: self.armed, timeout_s, "the vehicle did not report armed")
+
+    def _arm_refusal(self, result: str, waited_s: float) -> str:
+        waited = f" for {waited_s:.0f} s" if waited_s >= 1.0 else ""
+        reason = f"; its last reason: {self._last_arm_reason}" if self._last_arm_reason else "; it gave no reason"
+        return f"the vehicle refused to arm{waited} ({_command_name(mavlink.MAV_CMD_COMPONENT_ARM_DISARM)}: {result}){reason}"
 
     def disarm(self, *, force: bool = False, timeout_s: float = 5.0) -> None:
         self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0, 21196 if force else 0))
@@ -451,40 +579,86 @@ class Bridge:
         auto = "MISSION" if self.autopilot == mavlink.MAV_AUTOPILOT_PX4 else "AUTO"
         self.command(mavlink.MAV_CMD_MISSION_START, (0, 0))
         self._wait_for(lambda: self.mode == auto, 5.0, f"the vehicle did not enter {auto}")
+        if self._tracker is not None:
+            self._tracker.mission_mode = self._heartbeat.custom_mode
 
     def monitor(
         self,
         *,
         timeout_s: float = 600.0,
         on_event: Callable[[FlightEvent], None] | None = None,
+        mission: Mission | None = None,
     ) -> FlightReport:
-        """Follow MISSION_CURRENT, MISSION_ITEM_REACHED and GLOBAL_POSITION_INT until the
-        vehicle has landed and disarmed after flying, or ``timeout_s`` passes.
+        """Follow the flight (positions, MISSION_CURRENT, MISSION_ITEM_REACHED, the
+        vehicle's landed state, STATUSTEXT, fence breaches) until the vehicle
+        disarms after flying, or ``timeout_s`` passes.
 
-        Messages are recorded from arm() on, so a flight that went on (or even ended)
-        while arm(), set_mode() or start_mission() waited is reported in full."""
-        if self._flight_log is None:
-            self._flight_log = deque()
-        log_, flight = self._flight_log, FlightTracker(self.target_component, self.armed)
+        Messages are followed from arm() on, so a flight that went on (or even
+        ended) while arm(), set_mode() or start_mission() waited is reported in
+        full. ``mission``: what was uploaded, so that completion is judged against
+        its last item (else against MISSION_CURRENT.total)."""
+        tracker = self._tracker if self._tracker is not None else self._track(on_event)
+        self._listener = on_event
+        if mission is not None:
+            tracker.last_seq = len(self._items_for_vehicle(mission)[MissionType.MISSION]) - 1
         deadline = time.monotonic() + timeout_s
         timed_out = False
         try:
-            while not flight.ended:
-                if not log_:
-                    left = deadline - time.monotonic()
-                    if left <= 0:
-                        timed_out = True
-                        break
-                    msg = self._recv(min(0.2, left))
-                    if msg is not None:
-                        self._observe(msg)
-                    continue
-                event = flight.feed(log_.popleft())
-                if event is not None and on_event is not None:
-                    on_event(event)
+            self._deliver_pending()
+            while not tracker.ended:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    timed_out = True
+                    break
+                self._pump_once(min(0.2, left))
+            # The disarm can come a moment before the vehicle says it is on the ground.
+            settle_end = min(deadline, time.monotonic() + LANDED_SETTLE_S)
+            while tracker.ended and not tracker.landed and time.monotonic() < settle_end:
+                self._pump_once(min(0.2, settle_end - time.monotonic()))
         finally:
-            self._flight_log = None
-        return flight.report(timed_out)
+            self._tracker, self._listener = None, None
+            self._pending.clear()
+        return tracker.report(timed_out)
+
+    def _track(self, on_event: Callable[[FlightEvent], None] | None) -> FlightTracker:
+        self._tracker = FlightTracker(self.target_component, self.armed, self.telemetry_profile)
+        self._listener = on_event
+        self._pending.clear()
+        state = self.latest("EXTENDED_SYS_STATE")
+        if state is not None:
+            self._tracker.feed(state)  # where the vehicle stands before it arms
+        return self._tracker
+
+    def _deliver_pending(self) -> None:
+        while self._pending and self._listener is not None:
+            self._listener(self._pending.popleft())
+
+    def _dispatch(self, events: list[FlightEvent]) -> None:
+        for event in events:
+            if isinstance(event, StatusText):
+                log.info("vehicle: %s", event.text)
+                if event.is_arming_check:
+                    self._last_arm_reason = event.text
+            if self._listener is not None:
+                self._listener(event)
+            else:
+                self._pending.append(event)
+
+    def _pump(self, duration_s: float) -> None:
+        """Read and follow the link's messages for ``duration_s``."""
+        end = time.monotonic() + duration_s
+        while (left := end - time.monotonic()) > 0:
+            self._pump_once(min(0.2, left))
+
+    def _pump_once(self, timeout_s: float) -> None:
+        msg = self._recv(timeout_s)
+        if msg is not None:
+            self._observe(msg)
+
+    @property
+    def signing_counters(self) -> SigningCounters:
+        """Frames refused by MAVLink 2 signing since connect (all zero when unsigned)."""
+        return self._conn.mav.signing_counters()
 
     # -- the loop ----------------------------------------------------------------
 
@@ -554,8 +728,8 @@ class Bridge:
         self._latest[kind] = msg
         if kind == "HEARTBEAT" and msg.get_srcComponent() == self.target_component:
             self._heartbeat = msg
-        if self._flight_log is not None and kind in FlightTracker.KINDS:
-            self._flight_log.append(msg)
+        if self._tracker is not None and kind in FlightTracker.KINDS:
+            self._dispatch(self._tracker.feed(msg))
 
     def _addressed_to_us(self, msg) -> bool:
         if msg.get_type() not in _MISSION_MESSAGES and msg.get_type() != "COMMAND_ACK":
@@ -575,9 +749,7 @@ class Bridge:
             left = deadline - time.monotonic()
             if left <= 0:
                 raise LinkError(failure)
-            msg = self._recv(min(left, 0.2))
-            if msg is not None:
-                self._observe(msg)
+            self._pump_once(min(left, 0.2))
 
     # -- upload details ---------------------------------------------------------
 
@@ -645,6 +817,11 @@ class Bridge:
             return f"; what the vehicle holds now is unknown ({exc.result.name} reading it back)"
         atomic = "" if not self.home_at_seq0 else " (ArduPilot does not replace it atomically)"
         return f"; the vehicle now holds {len(got)} {mission_type.name.lower()} items{atomic}"
+
+
+def _command_name(command: int) -> str:
+    entry = mavlink.enums["MAV_CMD"].get(command)
+    return entry.name if entry is not None else str(command)
 
 
 def _home_item(mission: Mission) -> MissionItem:

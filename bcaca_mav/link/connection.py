@@ -10,6 +10,7 @@ import contextlib
 import hashlib
 import io
 import logging
+import socket
 import threading
 import time
 from collections import deque
@@ -17,7 +18,8 @@ from collections import deque
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from bcaca_mav.errors import LinkError
+from bcaca_mav.errors import ConfigError, LinkError
+from bcaca_mav.link.signing import SigningCounters
 from bcaca_mav.link.url import LinkUrl, is_loopback
 
 log = logging.getLogger(__name__)
@@ -44,6 +46,24 @@ class Codec(mavlink.MAVLink):
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self._ready: deque = deque()  # complete frames of an earlier datagram, not yet handed out
+        self._refused = {"unsigned": 0, "bad_signature": 0, "replayed": 0}
+        self._accepted = 0
+
+    def signing_counters(self) -> SigningCounters:
+        return SigningCounters(accepted=self._accepted, **self._refused)
+
+    def decode(self, msgbuf: bytearray):
+        if self.signing.secret_key is not None:
+            signed = msgbuf[0] == mavlink.PROTOCOL_MARKER_V2 and bool(msgbuf[2] & mavlink.MAVLINK_IFLAG_SIGNED)
+            try:
+                msg = super().decode(msgbuf)
+            except mavlink.MAVError:
+                if not signed and self.signing.allow_unsigned_callback is None:
+                    self._refused["unsigned"] += 1
+                raise
+            self._accepted += 1
+            return msg
+        return super().decode(msgbuf)
 
     def parse_char(self, c):
         if not self.datagrams:
@@ -62,11 +82,34 @@ class Codec(mavlink.MAVLink):
     def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:
         digest = hashlib.sha256(self.signing.secret_key + bytes(msgbuf[:-6])).digest()[:6]
         if digest != bytes(msgbuf[-6:]):
+            self._refused["bad_signature"] += 1
             return False
-        return super().check_signature(msgbuf, srcSystem, srcComponent)
+        if not super().check_signature(msgbuf, srcSystem, srcComponent):
+            self._refused["replayed"] += 1
+            return False
+        return True
+
+
+def local_address_for(host: str, port: int, url: str) -> str:
+    """The address of the local interface that traffic to ``host`` leaves from (a UDP
+    socket's connect() picks the route and sends nothing). A host name that does
+    not resolve is bad input; no route to the host is a link error."""
+    try:
+        infos = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)
+    except (socket.gaierror, UnicodeError) as exc:
+        raise ConfigError(f"{url}: cannot resolve the host {host!r} ({exc})") from None
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        try:
+            probe.connect(infos[0][4])
+        except OSError as exc:
+            raise LinkError(f"{url}: no route to {host} ({exc})") from None
+        return probe.getsockname()[0]
 
 
 def open_connection(link: LinkUrl, url: str, source_system: int, source_component: int):
+    if link.scheme in ("udpout", "tcp"):
+        # Before any socket or heartbeat: a name that does not resolve is a typo, not a silent vehicle.
+        local = local_address_for(link.host, link.port, url)
     # pymavlink prints its connection attempts ("... sleeping"); the library does not.
     chatter = io.StringIO()
     try:
@@ -84,10 +127,11 @@ def open_connection(link: LinkUrl, url: str, source_system: int, source_componen
     finally:
         if chatter.getvalue().strip():
             log.debug("pymavlink: %s", chatter.getvalue().strip())
-    if link.scheme == "udpout" and is_loopback(link.host):
+    if link.scheme == "udpout":
         # Otherwise the OS binds our end to every interface at the first send, and
-        # anyone on the network could talk to the bridge through it.
-        conn.port.bind((LOOPBACK, 0))
+        # anyone on any network could talk to the bridge through it: bind the one
+        # interface the vehicle is reached through (loopback for a local vehicle).
+        conn.port.bind((LOOPBACK if is_loopback(link.host) else local, 0))
     # MAVLink 2 from the first byte, whatever the environment said when
     # pymavlink was imported: our own codec instance, no auto-switching.
     conn.mav = Codec(conn, srcSystem=source_system, srcComponent=source_component)

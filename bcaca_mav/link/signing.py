@@ -1,8 +1,10 @@
-"""MAVLink 2 signing keys: the file format the CLI takes (``--signing-key FILE``)."""
+"""MAVLink 2 signing: the key file the CLI takes (``--signing-key FILE``), and the
+counts of what signing refused."""
 
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 from bcaca_mav.errors import ConfigError
@@ -21,3 +23,20 @@ def load_signing_key(path: str | os.PathLike) -> bytes:
         return bytes.fromhex(hexdigits)
     except ValueError as exc:
         raise ConfigError(f"{path}: the signing key is not hexadecimal") from exc
+
+
+@dataclass(frozen=True)
+class SigningCounters:
+    """Frames the link's MAVLink 2 signing let through or refused, since it opened.
+
+    ``replayed``: a correct signature on a timestamp no newer than the last one of
+    that stream (link id, system, component), or a new stream over a minute old."""
+
+    accepted: int = 0
+    unsigned: int = 0
+    bad_signature: int = 0
+    replayed: int = 0
+
+    @property
+    def refused(self) -> int:
+        return self.unsigned + self.bad_signature + self.replayed

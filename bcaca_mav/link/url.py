@@ -77,9 +77,16 @@ def parse_link_url(url: str, baud: int = 57600) -> LinkUrl:
     lowest = 0 if scheme in ("udpin", "udp", "tcpin") else 1
     if not (port_text.isascii() and port_text.isdigit()) or not lowest <= int(port_text) <= 65535:
         raise ConfigError(f"{url}: the port must be a whole number in {lowest}..65535, got {port_text!r}")
+    if _looks_numeric(host) and not _is_ip(host):
+        raise ConfigError(f"{url}: {host!r} is not an IPv4 address (four numbers 0..255, e.g. 127.0.0.1)")
     if scheme in ("udpin", "udp", "tcpin") and not _is_ip(host) and host != "localhost":
         raise ConfigError(f"{url}: a listening address must be an IP address or localhost, got {host!r}")
     return LinkUrl(scheme, host=host, port=int(port_text), baud=baud)
+
+
+def _looks_numeric(host: str) -> bool:
+    """Digits and dots only: meant as an IPv4 address, never a host name to look up."""
+    return all(part.isascii() and part.isdigit() for part in host.split("."))
 
 
 def _is_ip(host: str) -> bool:

@@ -13,7 +13,8 @@ from link_fakes import FakeVehicle, mission
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from bcaca_mav.errors import ConfigError, LinkError, MissionTransferError
-from bcaca_mav.link.bridge import Bridge, ItemReached, Position, load_signing_key
+from bcaca_mav.link import bridge as bridge_module
+from bcaca_mav.link.bridge import Bridge, ItemReached, Position, StatusText, load_signing_key
 from bcaca_mav.link.results import MissionResult
 from bcaca_mav.link.verify import item_differences, mission_differences
 from bcaca_mav.mission.items import Firmware, Mission, MissionItem, MissionType
@@ -25,9 +26,19 @@ class UdpVehicle:
     """FakeVehicle behind a UDP socket (the vehicle listens, the bridge connects out)."""
 
     def __init__(
-        self, vehicle: FakeVehicle, *, autopilot=mavlink.MAV_AUTOPILOT_PX4, signing_key: bytes | None = None, alter=None
+        self,
+        vehicle: FakeVehicle,
+        *,
+        autopilot=mavlink.MAV_AUTOPILOT_PX4,
+        signing_key: bytes | None = None,
+        alter=None,
+        arm_refusals: int = 0,
+        interval_result: int | None = 0,
     ) -> None:
         self.vehicle = vehicle
+        self.arm_refusals = arm_refusals  # arm commands refused with a PreArm STATUSTEXT first
+        self.interval_result = interval_result  # COMMAND_ACK result for SET_MESSAGE_INTERVAL; None: no answer
+        self.data_streams: list = []
         self.autopilot = autopilot
         self.alter = alter  # changes the stored items after each upload
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -86,19 +97,36 @@ class UdpVehicle:
             self._send(self.vehicle.poll(time.monotonic()))
 
     def _fly(self, items) -> list:
-        out = []
+        """The flight as ArduPilot reports it: MISSION_CURRENT.total leaves out home,
+        the landed state comes in EXTENDED_SYS_STATE, time in time_boot_ms."""
+        total = len(items) - 1 if self.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA else len(items)
+        out = [mavlink.MAVLink_extended_sys_state_message(0, mavlink.MAV_LANDED_STATE_IN_AIR)]
         for seq, it in enumerate(items):
-            out.append(mavlink.MAVLink_mission_current_message(seq, len(items)))
-            out.append(mavlink.MAVLink_global_position_int_message(0, it.x, it.y, 0, int(it.z * 1000), 0, 0, 0, 0))
+            out.append(mavlink.MAVLink_mission_current_message(seq, total))
+            out.append(mavlink.MAVLink_global_position_int_message(1000 * seq, it.x, it.y, 0, int(it.z * 1000), 0, 0, 0, 0))
             out.append(mavlink.MAVLink_mission_item_reached_message(seq))
         last = items[-1]
-        out.append(mavlink.MAVLink_global_position_int_message(0, last.x, last.y, 0, 0, 0, 0, 0, 0))
+        out.append(mavlink.MAVLink_global_position_int_message(1000 * len(items), last.x, last.y, 0, 0, 0, 0, 0, 0))
+        out.append(mavlink.MAVLink_extended_sys_state_message(0, mavlink.MAV_LANDED_STATE_ON_GROUND))
         out.append(_Disarm())
         return out
 
     def _handle(self, msg) -> list:
+        if msg.get_type() == "REQUEST_DATA_STREAM":
+            self.data_streams.append((msg.req_stream_id, msg.req_message_rate, msg.start_stop))
+            return []
         if msg.get_type() == "COMMAND_LONG":
             self.commands.append(msg)
+            if msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+                return (
+                    []
+                    if self.interval_result is None
+                    else [mavlink.MAVLink_command_ack_message(msg.command, self.interval_result)]
+                )
+            if msg.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM and msg.param1 == 1 and self.arm_refusals > 0:
+                self.arm_refusals -= 1
+                text = mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_CRITICAL, b"PreArm: Need 3D Fix")
+                return [text, mavlink.MAVLink_command_ack_message(msg.command, mavlink.MAV_RESULT_FAILED)]
             if msg.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
                 self.armed = msg.param1 == 1
             elif msg.command == mavlink.MAV_CMD_DO_SET_MODE:
@@ -292,15 +320,17 @@ def test_fly_and_monitor_until_disarmed():
     events = []
     try:
         with connect(v) as b:
-            b.upload(Mission(items=mission(4), firmware=Firmware.ARDUPILOT))
+            plan = Mission(items=mission(4), firmware=Firmware.ARDUPILOT)
+            b.upload(plan)
             b.arm()
             b.start_mission()
             assert b.mode == "AUTO"
-            report = b.monitor(timeout_s=10.0, on_event=events.append)
+            report = b.monitor(timeout_s=10.0, on_event=events.append, mission=plan)
     finally:
         v.close()
     assert report.waypoints_reached == (0, 1, 2, 3)
     assert report.mission_completed and report.disarmed and report.landed
+    assert report.landed_by == "EXTENDED_SYS_STATE" and report.flight_time_s == pytest.approx(4.0)
     assert not report.timed_out
     assert len(report.track) == 5 and report.distance_m > 0
     assert [e.seq for e in events if isinstance(e, ItemReached)] == [0, 1, 2, 3]
@@ -311,3 +341,64 @@ def test_monitor_times_out(px4):
     with connect(px4) as b:
         report = b.monitor(timeout_s=0.3)
     assert report.timed_out and not report.mission_completed
+
+
+def test_arm_asks_for_the_monitors_streams_first(px4):
+    with connect(px4) as b:
+        b.arm()
+        asked = [int(c.param1) for c in px4.commands if c.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL]
+        assert mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT in asked and mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE in asked
+        assert b.telemetry is not None and b.telemetry.refused == () and px4.data_streams == []
+
+
+@pytest.mark.parametrize("answer", [mavlink.MAV_RESULT_FAILED, None], ids=["refused", "unanswered"])
+def test_refused_stream_intervals_fall_back_to_request_data_stream(answer):
+    v = UdpVehicle(FakeVehicle(), autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, interval_result=answer)
+    try:
+        with connect(v) as b:
+            request = b.request_telemetry()
+            time.sleep(0.1)
+    finally:
+        v.close()
+    assert "GLOBAL_POSITION_INT" in request.refused and request.accepted == ()
+    streams = {stream: rate for stream, rate, start in v.data_streams if start == 1}
+    assert streams[mavlink.MAV_DATA_STREAM_POSITION] == 4 and mavlink.MAV_DATA_STREAM_EXTENDED_STATUS in streams
+    asked = [c for c in v.commands if c.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL]
+    if answer is None:  # a vehicle that does not know the command is not asked five times over
+        assert len({c.param1 for c in asked}) == 1
+
+
+def test_arm_waits_while_the_vehicle_is_not_ready_and_shows_why(monkeypatch):
+    monkeypatch.setattr(bridge_module, "ARM_RETRY_S", 0.05)
+    v = UdpVehicle(FakeVehicle(), autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, arm_refusals=3)
+    events = []
+    try:
+        with connect(v) as b:
+            b.arm(armable_timeout_s=5.0, on_event=events.append)
+            assert b.armed
+    finally:
+        v.close()
+    reasons = [e.text for e in events if isinstance(e, StatusText)]
+    assert reasons.count("PreArm: Need 3D Fix") == 3
+
+
+def test_arm_gives_up_after_the_armable_timeout_with_the_vehicles_reason(monkeypatch):
+    monkeypatch.setattr(bridge_module, "ARM_RETRY_S", 0.05)
+    v = UdpVehicle(FakeVehicle(), autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, arm_refusals=1000)
+    try:
+        with connect(v) as b, pytest.raises(LinkError) as info:
+            b.arm(armable_timeout_s=0.5)
+        assert not b.armed
+    finally:
+        v.close()
+    assert "refused to arm" in str(info.value) and "PreArm: Need 3D Fix" in str(info.value)
+    assert info.value.exit_code == 4
+
+
+def test_arm_without_an_armable_timeout_fails_at_once(monkeypatch):
+    v = UdpVehicle(FakeVehicle(), autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, arm_refusals=1)
+    try:
+        with connect(v) as b, pytest.raises(LinkError, match="PreArm: Need 3D Fix"):
+            b.arm()
+    finally:
+        v.close()
