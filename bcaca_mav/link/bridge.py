@@ -182,7 +182,9 @@ class Bridge:
         self._tracker: FlightTracker | None = None
         self._listener: Callable[[FlightEvent], None] | None = None
         self._pending: deque = deque()
-        self._last_arm_reason: str | None = None
+        # The vehicle's reasons ("PreArm: ...") for refusing the last command, and the one before.
+        self._reasons: list[str] = []
+        self._last_reasons: list[str] = []
         self._send_lock = threading.Lock()
         self._stop = threading.Event()
         self._beater: threading.Thread | None = None
@@ -521,33 +523,44 @@ class Bridge:
     ) -> None:
         """Arm, confirmed by HEARTBEAT; from here on monitor() sees the whole flight.
 
-        A vehicle that is not ready yet (ArduPilot refuses with a STATUSTEXT
-        "PreArm: ..." until its EKF and GPS are) is asked again every
-        ARM_RETRY_S for up to ``armable_timeout_s``; then LinkError carries the
-        vehicle's last reason. The vehicle's STATUSTEXT and the flight's other
+        Where the firmware's profile names a mode to arm in (ArduCopter: GUIDED,
+        whose arming checks wait for a position, so that AUTO is possible once
+        armed), the vehicle is switched to it first. A vehicle that is not ready
+        yet (ArduPilot refuses with STATUSTEXT "PreArm: ..." / "Arm: ..." until its
+        EKF and GPS are) is asked again every ARM_RETRY_S for up to
+        ``armable_timeout_s``; then LinkError carries the vehicle's reasons. The vehicle's STATUSTEXT and the flight's other
         events go to ``on_event`` as they come (and to monitor()'s listener later).
         Asks for the monitor's telemetry first, unless request_telemetry() was called."""
         if self.telemetry is None:
             self.request_telemetry()
         self._track(on_event)
-        self._last_arm_reason = None
         started = time.monotonic()
-        while True:
-            result = self.command_result(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,))
-            if result == "ACCEPTED":
-                break
-            waited_s = time.monotonic() - started
-            if result not in _NOT_YET or waited_s + ARM_RETRY_S > armable_timeout_s:
-                if self._last_arm_reason is None:
-                    self._pump(0.3)  # the reason may follow the COMMAND_ACK
-                raise LinkError(self._arm_refusal(result, waited_s))
-            self._pump(ARM_RETRY_S)
+        arm_mode = self.telemetry_profile.arm_mode
+        modes = mavutil.mode_mapping_byname(self.vehicle_type) or {}
+        if arm_mode is not None and arm_mode in modes and self.autopilot != mavlink.MAV_AUTOPILOT_PX4:
+            if self.mode != arm_mode:
+                setting = (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, modes[arm_mode])
+                self._until_accepted(mavlink.MAV_CMD_DO_SET_MODE, setting, started, armable_timeout_s, f"enter {arm_mode}")
+                self._wait_for(lambda: self.mode == arm_mode, timeout_s, f"the vehicle did not enter {arm_mode}")
+        self._until_accepted(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,), started, armable_timeout_s, "arm")
         self._wait_for(lambda: self.armed, timeout_s, "the vehicle did not report armed")
 
-    def _arm_refusal(self, result: str, waited_s: float) -> str:
-        waited = f" for {waited_s:.0f} s" if waited_s >= 1.0 else ""
-        reason = f"; its last reason: {self._last_arm_reason}" if self._last_arm_reason else "; it gave no reason"
-        return f"the vehicle refused to arm{waited} ({_command_name(mavlink.MAV_CMD_COMPONENT_ARM_DISARM)}: {result}){reason}"
+    def _until_accepted(self, command: int, params: Sequence[float], started: float, patience_s: float, action: str) -> None:
+        """Send the command again every ARM_RETRY_S while the vehicle refuses it for
+        now, until ``patience_s`` from ``started``; then LinkError with its reasons."""
+        while True:
+            self._reasons, self._last_reasons = [], self._reasons or self._last_reasons
+            result = self.command_result(command, params)
+            if result == "ACCEPTED":
+                return
+            waited_s = time.monotonic() - started
+            if result not in _NOT_YET or waited_s + ARM_RETRY_S > patience_s:
+                self._pump(0.3)  # the reasons follow the COMMAND_ACK
+                reasons = self._reasons or self._last_reasons
+                waited = f" for {waited_s:.0f} s" if waited_s >= 1.0 else ""
+                why = f"; its last reason: {'; '.join(dict.fromkeys(reasons))}" if reasons else "; it gave no reason"
+                raise LinkError(f"the vehicle refused to {action}{waited} ({_command_name(command)}: {result}){why}")
+            self._pump(ARM_RETRY_S)
 
     def disarm(self, *, force: bool = False, timeout_s: float = 5.0) -> None:
         self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0, 21196 if force else 0))
@@ -638,7 +651,7 @@ class Bridge:
             if isinstance(event, StatusText):
                 log.info("vehicle: %s", event.text)
                 if event.is_arming_check:
-                    self._last_arm_reason = event.text
+                    self._reasons.append(event.text)
             if self._listener is not None:
                 self._listener(event)
             else:

@@ -82,9 +82,9 @@ class StatusText:
 
     @property
     def is_arming_check(self) -> bool:
-        """A reason the vehicle gives for refusing to arm (ArduPilot: "PreArm: ...",
-        "Arm: ..."; PX4: "Preflight Fail: ...")."""
-        return self.text.startswith(("PreArm:", "Arm:", "Preflight Fail", "Preflight fail"))
+        """A reason the vehicle gives for refusing to arm or to change mode (ArduPilot:
+        "PreArm: ...", "Arm: ...", "Mode change ..."; PX4: "Preflight Fail: ...")."""
+        return self.text.startswith(("PreArm:", "Arm:", "Mode change", "Preflight Fail", "Preflight fail"))
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,5 @@
-"""What a flight monitor needs from a vehicle's telemetry, per firmware.
+"""What flying a mission needs from a vehicle, per firmware: the telemetry the
+monitor reads and how to ask for it, how landing shows, the mode to arm in.
 
 A fresh link to ArduPilot carries HEARTBEAT, SYS_STATUS and TIMESYNC only; every
 other message waits until a ground station asks. Each row below says how to ask
@@ -53,6 +54,11 @@ class TelemetryProfile:
     #: MISSION_CURRENT.total leaves out home, so that the last item has seq == total
     #: (as the MAVLink spec says; ArduPilot keeps home at seq 0 and sends count - 1).
     total_excludes_home: bool
+    #: The flight mode to arm in, when the vehicle's current mode would arm too early.
+    #: ArduCopter arms in STABILIZE before its EKF has a position, then refuses AUTO
+    #: (MISSION_START: FAILED); armed in GUIDED its arming checks wait for the
+    #: position ("Arm: Need Position Estimate"), seen on SITL.
+    arm_mode: str | None = None
 
     def data_stream_rates_hz(self, refused: set[int]) -> dict[int, float]:
         """REQUEST_DATA_STREAM streams (id -> rate) for the refused message ids."""
@@ -82,6 +88,7 @@ PROFILES: dict[Firmware, TelemetryProfile] = {
         data_streams=True,
         standby_means_on_ground=True,
         total_excludes_home=True,
+        arm_mode="GUIDED",
     ),
     Firmware.PX4: TelemetryProfile(
         name="PX4",
