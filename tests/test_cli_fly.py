@@ -163,9 +163,12 @@ def test_a_fence_breach_fails_the_flight(monkeypatch, capsys: pytest.CaptureFixt
 
 
 def test_fly_waits_for_an_armable_vehicle_and_prints_its_prearm_reason(capsys: pytest.CaptureFixture[str]) -> None:
-    # No GPS fix for the first 40 simulated seconds: 2 s of wall time at 20x.
+    # No GPS fix for the first 100 simulated seconds: 5 s of wall time at 20x, more
+    # than planning, connecting and uploading take. Telemetry as fly's own simulator
+    # has it (bcaca-sim's default cap, 10 Hz of wall time, leaves gaps at 20x).
     home = build_from_config(load_mission(MISSION))[1].home  # the start cell, as fly's own simulator
-    with Simulator(SimulatorConfig(listen="udpin:127.0.0.1:0", home=home, speedup=20, gps_fix_after_s=40)) as sim:
+    config = SimulatorConfig(listen="udpin:127.0.0.1:0", home=home, speedup=20, gps_fix_after_s=100, telemetry_max_hz=80)
+    with Simulator(config) as sim:
         assert main(["fly", MISSION, "--connect", sim.connect_url, "--arm-timeout-s", "60"]) == 0
     out = capsys.readouterr().out
     assert out.count("vehicle: PreArm: Need 3D Fix") == 1  # asked every second, shown once

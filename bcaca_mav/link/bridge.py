@@ -537,20 +537,32 @@ class Bridge:
         started = time.monotonic()
         arm_mode = self.telemetry_profile.arm_mode
         modes = mavutil.mode_mapping_byname(self.vehicle_type) or {}
-        if arm_mode is not None and arm_mode in modes and self.autopilot != mavlink.MAV_AUTOPILOT_PX4:
-            if self.mode != arm_mode:
+        if arm_mode not in modes or self.autopilot == mavlink.MAV_AUTOPILOT_PX4:
+            arm_mode = None
+
+        def attempt() -> str:
+            # Each time: SITL, still booting, went back to STABILIZE after it had
+            # accepted GUIDED, and then armed without a position.
+            if arm_mode is not None and self.mode != arm_mode:
                 setting = (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, modes[arm_mode])
-                self._until_accepted(mavlink.MAV_CMD_DO_SET_MODE, setting, started, armable_timeout_s, f"enter {arm_mode}")
-                self._wait_for(lambda: self.mode == arm_mode, timeout_s, f"the vehicle did not enter {arm_mode}")
-        self._until_accepted(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,), started, armable_timeout_s, "arm")
+                result = self.command_result(mavlink.MAV_CMD_DO_SET_MODE, setting)
+                if result != "ACCEPTED":
+                    return result
+                try:
+                    self._wait_for(lambda: self.mode == arm_mode, timeout_s, "")
+                except LinkError:
+                    return "TEMPORARILY_REJECTED"
+            return self.command_result(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,))
+
+        self._until_accepted(attempt, started, armable_timeout_s, "arm", f"in {arm_mode}" if arm_mode else "")
         self._wait_for(lambda: self.armed, timeout_s, "the vehicle did not report armed")
 
-    def _until_accepted(self, command: int, params: Sequence[float], started: float, patience_s: float, action: str) -> None:
-        """Send the command again every ARM_RETRY_S while the vehicle refuses it for
-        now, until ``patience_s`` from ``started``; then LinkError with its reasons."""
+    def _until_accepted(self, attempt: Callable[[], str], started: float, patience_s: float, action: str, how: str) -> None:
+        """Try again every ARM_RETRY_S while the vehicle refuses for now, until
+        ``patience_s`` from ``started``; then LinkError with the vehicle's reasons."""
         while True:
             self._reasons, self._last_reasons = [], self._reasons or self._last_reasons
-            result = self.command_result(command, params)
+            result = attempt()
             if result == "ACCEPTED":
                 return
             waited_s = time.monotonic() - started
@@ -559,7 +571,7 @@ class Bridge:
                 reasons = self._reasons or self._last_reasons
                 waited = f" for {waited_s:.0f} s" if waited_s >= 1.0 else ""
                 why = f"; its last reason: {'; '.join(dict.fromkeys(reasons))}" if reasons else "; it gave no reason"
-                raise LinkError(f"the vehicle refused to {action}{waited} ({_command_name(command)}: {result}){why}")
+                raise LinkError(f"the vehicle refused to {action}{' ' + how if how else ''}{waited} ({result}){why}")
             self._pump(ARM_RETRY_S)
 
     def disarm(self, *, force: bool = False, timeout_s: float = 5.0) -> None:

@@ -243,6 +243,10 @@ class FlightTracker:
     def _on_global_position_int(self, msg) -> list[FlightEvent]:
         point = (msg.lat / 1e7, msg.lon / 1e7, msg.relative_alt / 1000.0)
         self.boot_s = msg.time_boot_ms / 1000.0
+        # The track is the flight's: from the arming on, and only real positions
+        # (ArduPilot sends latitude = longitude = 0 until its EKF has an origin).
+        if not self.flew or (msg.lat == 0 and msg.lon == 0):
+            return []
         if self.flew and self.armed_s is None:
             self.armed_s = self.boot_s
         if self.airborne and self.takeoff_s is None:

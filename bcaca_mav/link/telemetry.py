@@ -9,8 +9,9 @@ or to what ArduCopter 4.8.0-dev SITL was seen to send.
 
 - MAV_CMD_SET_MESSAGE_INTERVAL (511) first, one message at a time: the
   COMMAND_ACK does not say which message it answers, so requests cannot overlap.
-  ArduPilot answers ACCEPTED, or FAILED for a message it has no ap_message for
-  (STATUSTEXT, an unknown id; SITL also says "No ap_message for mavlink id (N)").
+  ArduPilot answers ACCEPTED, or refuses a message it has no ap_message for
+  (STATUSTEXT, an unknown id): SITL answered DENIED and said "No ap_message for
+  mavlink id (N)"; GCS_Common.cpp's set_message_interval may also say FAILED.
 - REQUEST_DATA_STREAM (66) for the streams that hold a message the interval
   command was refused for, or for all of them when the vehicle never answers the
   command. It has no acknowledgement.

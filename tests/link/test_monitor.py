@@ -222,3 +222,13 @@ def test_other_components_heartbeats_are_not_the_vehicles():
     hb = _receiver.parse_buffer(M.MAVLink_heartbeat_message(26, 8, 0, 0, 3, 3).pack(gimbal))[0]
     feed(tracker, [hb])
     assert not tracker.ended and tracker.armed
+
+
+def test_the_track_starts_at_the_arming_and_skips_positions_without_a_fix():
+    """SITL sends latitude = longitude = 0 until its EKF has an origin; fed to the
+    track they made a 16,000 km flight through 700,000 off-map cells."""
+    tracker = FlightTracker(1, armed=False, profile=ARDUPILOT)
+    no_fix = wire(M.MAVLink_global_position_int_message(5000, 0, 0, 0, 0, 0, 0, 0, 0))
+    feed(tracker, [no_fix, position(6), heartbeat(True), no_fix, position(7), position(8, 1.0)])
+    report = tracker.report(timed_out=False)
+    assert report.track_times_s == (7.0, 8.0) and report.distance_m < 2.0
