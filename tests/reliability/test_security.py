@@ -1,7 +1,10 @@
 """Security: MAVLink 2 signing between the bridge and the simulator, end to end, and loopback by default.
 
 The simulator's own refusal of unsigned, wrong-key and replayed frames from a raw
-station is proven in tests/sim/test_sim_network.py; here the peer is the bridge.
+station is proven in tests/sim/test_sim_network.py; here the peer is the bridge,
+and frames forged on the vehicle's side of a running session are injected onto its
+socket: each test runs signed and, as a control that the injection does reach the
+bridge, unsigned.
 """
 
 from __future__ import annotations
@@ -14,9 +17,11 @@ import time
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from bcaca_mav.errors import ConfigError, LinkError
+from bcaca_mav.errors import ConfigError, LinkError, MissionTransferError
 from bcaca_mav.link import bridge as bridge_module
 from bcaca_mav.link.bridge import Bridge, parse_link_url
+from bcaca_mav.link.connection import local_address_for, open_connection
+from bcaca_mav.link.results import MissionResult
 from bcaca_mav.mission.items import MissionItem, MissionType
 from sim import Simulator, SimulatorConfig
 
@@ -144,3 +149,125 @@ def _wait(condition, timeout_s: float = 2.0) -> None:
     while not condition():
         assert time.monotonic() < end, "condition not met in time"
         time.sleep(0.02)
+
+
+# -- frames injected on the vehicle's side of a running session -------------------------
+
+
+def _forger(key: bytes | None) -> M.MAVLink:
+    """Frames that claim to come from the vehicle (system 1, component 1)."""
+    codec = M.MAVLink(None, srcSystem=1, srcComponent=1)
+    if key is not None:
+        codec.signing.secret_key, codec.signing.sign_outgoing, codec.signing.link_id = key, True, 0
+        codec.signing.timestamp = int((time.time() - 1420070400) * 100_000) + 10_000
+    return codec
+
+
+def _inject(bridge: Bridge, *frames: bytes) -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        for frame in frames:
+            s.sendto(frame, bridge._conn.port.getsockname())
+    time.sleep(0.05)  # queued on the bridge's socket before it reads again
+
+
+def _session(signed: bool):
+    key = KEY if signed else None
+    sim = _sim(signing_key=key)
+    sim.start()
+    bridge = Bridge.connect(sim.connect_url, timeout_s=3.0, signing_key=key, **FAST)
+    return sim, bridge
+
+
+@pytest.mark.parametrize("signed", [True, False], ids=["signed", "unsigned-control"])
+def test_injected_unsigned_wrongly_signed_and_replayed_vehicle_frames_are_ignored_and_counted(signed, monkeypatch):
+    sim, bridge = _session(signed)
+    observed = []
+    real_observe = bridge._observe
+    monkeypatch.setattr(bridge, "_observe", lambda msg: observed.append(msg) or real_observe(msg))
+    try:
+        genuine = bytes(bridge._heartbeat.get_msgbuf())  # already received once
+        unsigned = M.MAVLink_statustext_message(M.MAV_SEVERITY_CRITICAL, b"forged, unsigned").pack(_forger(None))
+        wrong_key = M.MAVLink_statustext_message(M.MAV_SEVERITY_CRITICAL, b"forged, other key").pack(_forger(OTHER_KEY))
+        armed_auto = M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA, 129, 3, 4, 3)
+        _inject(bridge, bytes(unsigned), bytes(wrong_key), bytes(armed_auto.pack(_forger(None))), genuine)
+        bridge._pump(0.3)
+        texts = [m.text for m in observed if m.get_type() == "STATUSTEXT"]
+        replays = [m for m in observed if bytes(m.get_msgbuf()) == genuine]
+        armed_seen = any(m.get_type() == "HEARTBEAT" and m.base_mode & 128 for m in observed)
+        counters = bridge.signing_counters
+    finally:
+        bridge.close()
+        sim.stop()
+    if signed:
+        assert texts == [] and replays == [] and not armed_seen
+        assert (counters.unsigned, counters.bad_signature, counters.replayed) == (2, 1, 1)
+        assert counters.accepted > 0
+    else:  # the same frames do reach a bridge without signing: the injection is real
+        assert "forged, unsigned" in texts and "forged, other key" in texts and armed_seen
+        assert counters.refused == 0
+
+
+@pytest.mark.parametrize("signed", [True, False], ids=["signed", "unsigned-control"])
+def test_a_signed_bridge_never_acts_on_an_unsigned_mission_ack(signed):
+    sim, bridge = _session(signed)
+    try:
+        nack = M.MAVLink_mission_ack_message(255, 190, M.MAV_MISSION_ERROR, MissionType.RALLY)
+        _inject(bridge, bytes(nack.pack(_forger(None))))  # read before the vehicle's first request
+        if signed:
+            bridge.upload_items(MissionType.RALLY, RALLY)
+            assert len(sim.vehicle().mission(MissionType.RALLY)) == 1
+            assert bridge.signing_counters.unsigned == 1
+        else:
+            with pytest.raises(MissionTransferError) as info:
+                bridge.upload_items(MissionType.RALLY, RALLY)
+            assert info.value.result is MissionResult.ERROR
+    finally:
+        bridge.close()
+        sim.stop()
+
+
+@pytest.mark.parametrize("signed", [True, False], ids=["signed", "unsigned-control"])
+def test_a_signed_bridge_never_acts_on_an_unsigned_command_ack(signed):
+    sim, bridge = _session(signed)
+    try:
+        refusal = M.MAVLink_command_ack_message(M.MAV_CMD_COMPONENT_ARM_DISARM, M.MAV_RESULT_FAILED, 0, 0, 255, 190)
+        _inject(bridge, bytes(refusal.pack(_forger(None))))
+        result = bridge.command_result(M.MAV_CMD_COMPONENT_ARM_DISARM, (1,))
+        counters = bridge.signing_counters
+        if result == "ACCEPTED":
+            bridge.disarm()
+    finally:
+        bridge.close()
+        sim.stop()
+    if signed:
+        assert result == "ACCEPTED" and counters.unsigned == 1
+    else:
+        assert result == "FAILED"
+
+
+def test_udpout_to_another_machine_binds_only_the_interface_that_reaches_it() -> None:
+    """It bound every interface (0.0.0.0) at the first send. Opening the link sends
+    nothing; 192.0.2.1 is a documentation address (RFC 5737)."""
+    url = "udpout:192.0.2.1:14550"
+    try:
+        local = local_address_for("192.0.2.1", 14550, url)
+    except LinkError:
+        pytest.skip("no route to 192.0.2.1 on this machine")
+    assert local not in ("0.0.0.0", "127.0.0.1")
+    conn = open_connection(parse_link_url(url), url, 255, 190)
+    try:
+        assert conn.port.getsockname()[0] == local
+    finally:
+        conn.close()
+
+
+@pytest.mark.parametrize("url, message", [("udpout:256.0.0.1:14550", "not an IPv4 address"),
+                                          ("udpout:no-such-host.invalid:14550", "cannot resolve"),
+                                          ("tcp:1.2.3:5760", "not an IPv4 address")])
+def test_an_unresolvable_or_invalid_host_is_bad_input_before_any_heartbeat_wait(url: str, message: str, monkeypatch) -> None:
+    waited = []
+    monkeypatch.setattr(bridge_module, "wait_vehicle_heartbeat", lambda *a: waited.append(a))
+    with pytest.raises(ConfigError, match=message) as info:
+        Bridge.connect(url, timeout_s=60.0)
+    assert info.value.exit_code == 2 and waited == []
