@@ -202,6 +202,7 @@ def fly(config: MissionConfig, *, connect_url: str | None = None, fence: bool = 
     try:
         with connect(connect_url, timeout_s=heartbeat_timeout_s, signing_key=signing_key, baud=baud,
                      fast_recovery=fast_recovery, allow_remote=allow_remote) as bridge:
+            bridge.wait_until_booted()  # a vehicle just started takes no upload yet
             upload = bridge.upload(mission, verify=verify, on_progress=on_upload)
             bridge.arm(armable_timeout_s=arm_timeout_s, on_event=on_flight)
             bridge.start_mission()

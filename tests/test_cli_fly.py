@@ -176,7 +176,8 @@ def test_fly_waits_for_an_armable_vehicle_and_prints_its_prearm_reason(capsys: p
 
 
 def test_fly_gives_up_on_a_vehicle_that_never_becomes_armable(capsys: pytest.CaptureFixture[str]) -> None:
-    with Simulator(SimulatorConfig(listen="udpin:127.0.0.1:0", home=HOME, speedup=1, gps_fix_after_s=1e6)) as sim:
+    with Simulator(SimulatorConfig(listen="udpin:127.0.0.1:0", home=HOME, speedup=5, gps_fix_after_s=1e6)) as sim:
         assert main(["fly", MISSION, "--connect", sim.connect_url, "--arm-timeout-s", "1.5"]) == 4
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "refused to arm" in err and "its last reason: PreArm: Need 3D Fix" in err
+

@@ -181,7 +181,7 @@ class Bridge:
         # handed to the listener, or kept until monitor() has one.
         self._tracker: FlightTracker | None = None
         self._listener: Callable[[FlightEvent], None] | None = None
-        self._pending: deque = deque()
+        self._pending: deque = deque(maxlen=10_000)  # arm() without monitor() must not grow forever
         # The vehicle's reasons ("PreArm: ...") for refusing the last command, and the one before.
         self._reasons: list[str] = []
         self._last_reasons: list[str] = []
@@ -513,6 +513,29 @@ class Bridge:
             ", ".join(map(str, self.telemetry.data_streams)) or "none",
         )
         return self.telemetry
+
+    def wait_until_booted(self, timeout_s: float = 30.0) -> None:
+        """Return once the vehicle's clock (time_boot_ms) is past the time its profile
+        says it needs after boot to take uploads; asks for telemetry to see that
+        clock. A vehicle that sends no clock is taken as booted."""
+        ready_s = self.telemetry_profile.ready_after_boot_s
+        if ready_s <= 0:
+            return
+        if self.telemetry is None:
+            self.request_telemetry()
+        deadline = time.monotonic() + timeout_s
+        while (boot_s := self._vehicle_clock_s()) is None or boot_s < ready_s:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                if boot_s is None:
+                    log.info("the vehicle sent no clock; taking it as booted")
+                    return
+                raise LinkError(f"the vehicle's clock is at {boot_s:.1f} s after {timeout_s:g} s; is it still booting?")
+            self._pump_once(min(0.2, left))
+
+    def _vehicle_clock_s(self) -> float | None:
+        msg = self.latest("GLOBAL_POSITION_INT")
+        return None if msg is None else msg.time_boot_ms / 1000.0
 
     def arm(
         self,

@@ -60,6 +60,10 @@ class TelemetryProfile:
     #: (MISSION_START: FAILED); armed in GUIDED its arming checks wait for the
     #: position ("Arm: Need Position Estimate"), seen on SITL.
     arm_mode: str | None = None
+    #: How long after its boot (its own clock) the vehicle takes uploads: SITL
+    #: answered NO_SPACE to every MISSION_COUNT in its first ~2 s, before its
+    #: mission storage was set up.
+    ready_after_boot_s: float = 0.0
 
     def data_stream_rates_hz(self, refused: set[int]) -> dict[int, float]:
         """REQUEST_DATA_STREAM streams (id -> rate) for the refused message ids."""
@@ -90,6 +94,7 @@ PROFILES: dict[Firmware, TelemetryProfile] = {
         standby_means_on_ground=True,
         total_excludes_home=True,
         arm_mode="GUIDED",
+        ready_after_boot_s=5.0,
     ),
     Firmware.PX4: TelemetryProfile(
         name="PX4",

@@ -54,8 +54,9 @@ def test_fly_a_bundled_copter_mission_to_its_landing(path, sitl_factory, monkeyp
     monkeypatch.setattr(cli, "fly", lambda *a, **kw: reports.append(real_fly(*a, **kw)) or reports[-1])
     code = cli.main(["fly", str(path), "--connect", sitl.url, "--no-verify", "--arm-timeout-s", "120",
                      "--flight-timeout-s", "400"])
-    out = capsys.readouterr().out
-    assert code == 0, out
+    captured = capsys.readouterr()
+    out = captured.out
+    assert code == 0, out + captured.err
     report = reports[0]
     flight = report.flight
     # Landing and completion as the vehicle itself says them.
