@@ -10,6 +10,7 @@ Turn it on once that comparison is in.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -20,6 +21,7 @@ from bcaca_mav import cli
 from bcaca_mav.config import load_mission
 from bcaca_mav.errors import LinkError
 from bcaca_mav.link.bridge import Bridge, StatusText
+from bcaca_mav.link.telemetry import IntervalRequest
 from bcaca_mav.workflow import build_from_config
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
@@ -94,3 +96,17 @@ def test_arm_during_boot_is_refused_with_the_vehicles_reason_then_waited_for(sit
         # No ap_message for STATUSTEXT: it is refused, and comes anyway.
         result = bridge.command_result(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, (mavlink.MAVLINK_MSG_ID_STATUSTEXT, 1e6))
         assert result in ("DENIED", "FAILED")
+
+
+def test_request_data_stream_is_the_fallback_for_a_refused_interval(sitl_factory):
+    """A message the interval command is refused for (here STATUSTEXT, which has no
+    ap_message) is asked for by its stream; SITL then streams the stream's messages."""
+    sitl = sitl_factory(speedup=10)
+    with Bridge.connect(sitl.url, timeout_s=30.0) as bridge:
+        assert bridge.latest("GLOBAL_POSITION_INT") is None
+        refused = IntervalRequest(mavlink.MAVLINK_MSG_ID_STATUSTEXT, 0.25, mavlink.MAV_DATA_STREAM_POSITION)
+        bridge.telemetry_profile = replace(bridge.telemetry_profile, intervals=(refused,))
+        request = bridge.request_telemetry()
+        assert request.refused == ("STATUSTEXT",) and request.data_streams == (mavlink.MAV_DATA_STREAM_POSITION,)
+        bridge._pump(2.0)
+        assert bridge.latest("GLOBAL_POSITION_INT") is not None
