@@ -177,6 +177,7 @@ class Bridge:
         self._latest: dict[str, object] = {}
         self.telemetry_profile: TelemetryProfile = profile_for(self.firmware)
         self.telemetry: TelemetryRequest | None = None  # set by request_telemetry()
+        self._boot_s: float | None = None  # the vehicle's clock, from the last message that carried it
         # From arm() to the end of monitor(): the flight's messages become events,
         # handed to the listener, or kept until monitor() has one.
         self._tracker: FlightTracker | None = None
@@ -514,28 +515,24 @@ class Bridge:
         )
         return self.telemetry
 
-    def wait_until_booted(self, timeout_s: float = 30.0) -> None:
+    def wait_until_booted(self, timeout_s: float = 30.0, *, no_clock_s: float = 3.0) -> None:
         """Return once the vehicle's clock (time_boot_ms) is past the time its profile
         says it needs after boot to take uploads; asks for telemetry to see that
-        clock. A vehicle that sends no clock is taken as booted."""
+        clock. A vehicle that sends no clock within ``no_clock_s`` is taken as booted."""
         ready_s = self.telemetry_profile.ready_after_boot_s
         if ready_s <= 0:
             return
         if self.telemetry is None:
             self.request_telemetry()
-        deadline = time.monotonic() + timeout_s
-        while (boot_s := self._vehicle_clock_s()) is None or boot_s < ready_s:
-            left = deadline - time.monotonic()
-            if left <= 0:
-                if boot_s is None:
-                    log.info("the vehicle sent no clock; taking it as booted")
-                    return
-                raise LinkError(f"the vehicle's clock is at {boot_s:.1f} s after {timeout_s:g} s; is it still booting?")
-            self._pump_once(min(0.2, left))
-
-    def _vehicle_clock_s(self) -> float | None:
-        msg = self.latest("GLOBAL_POSITION_INT")
-        return None if msg is None else msg.time_boot_ms / 1000.0
+        started = time.monotonic()
+        while self._boot_s is None or self._boot_s < ready_s:
+            waited_s = time.monotonic() - started
+            if self._boot_s is None and waited_s >= no_clock_s:
+                log.info("the vehicle sent no clock; taking it as booted")
+                return
+            if waited_s >= timeout_s:
+                raise LinkError(f"the vehicle's clock is at {self._boot_s:.1f} s after {timeout_s:g} s; is it still booting?")
+            self._pump_once(0.2)
 
     def arm(
         self,
@@ -774,6 +771,8 @@ class Bridge:
             return
         kind = msg.get_type()
         self._latest[kind] = msg
+        if (boot_ms := getattr(msg, "time_boot_ms", None)) is not None:
+            self._boot_s = boot_ms / 1000.0  # the vehicle's clock
         if kind == "HEARTBEAT" and msg.get_srcComponent() == self.target_component:
             self._heartbeat = msg
         if self._tracker is not None and kind in FlightTracker.KINDS:

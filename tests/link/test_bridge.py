@@ -34,7 +34,10 @@ class UdpVehicle:
         alter=None,
         arm_refusals: int = 0,
         interval_result: int | None = 0,
+        clock_speedup: float | None = None,
     ) -> None:
+        self.clock_speedup = clock_speedup  # sends SYSTEM_TIME with a boot clock running this fast
+        self.started = time.monotonic()
         self.vehicle = vehicle
         self.arm_refusals = arm_refusals  # arm commands refused with a PreArm STATUSTEXT first
         self.interval_result = interval_result  # COMMAND_ACK result for SET_MESSAGE_INTERVAL; None: no answer
@@ -85,6 +88,9 @@ class UdpVehicle:
             if now - beat > 0.1:
                 beat = now
                 self._send([self._heartbeat()])
+                if self.clock_speedup is not None:
+                    boot_ms = int((now - self.started) * 1000 * self.clock_speedup)
+                    self._send([mavlink.MAVLink_system_time_message(0, boot_ms)])
             if self._flight:
                 self._send([self._flight.pop(0)])
             try:
@@ -400,5 +406,25 @@ def test_arm_without_an_armable_timeout_fails_at_once(monkeypatch):
     try:
         with connect(v) as b, pytest.raises(LinkError, match="PreArm: Need 3D Fix"):
             b.arm()
+    finally:
+        v.close()
+
+
+def test_uploads_wait_until_a_just_booted_ardupilot_is_past_its_first_seconds():
+    v = UdpVehicle(FakeVehicle(), autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, clock_speedup=20)
+    try:
+        with connect(v) as b:
+            b.wait_until_booted(timeout_s=10.0)
+            assert b._boot_s is not None and b._boot_s >= b.telemetry_profile.ready_after_boot_s
+    finally:
+        v.close()
+
+
+def test_a_vehicle_without_a_clock_is_taken_as_booted():
+    v = UdpVehicle(FakeVehicle(), autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA)
+    try:
+        with connect(v) as b:
+            b.wait_until_booted(timeout_s=10.0, no_clock_s=0.3)
+            assert b._boot_s is None
     finally:
         v.close()
