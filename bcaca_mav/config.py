@@ -24,6 +24,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from bcaca_mav.errors import ConfigError, shown
@@ -241,9 +242,11 @@ def load_mission(path: str | Path, *, planner: str | None = None, seed: int | No
 
 
 def _mission_from(root: _Node, base: Path, *, planner: str | None, seed: int | None) -> MissionConfig:
-    grid = _map_from(root.child("map", required=True), base)
-    start = check_cell(grid, _cell(root, "start"), f"{root.source}: start")
-    goal = check_cell(grid, _cell(root, "goal"), f"{root.source}: goal")
+    map_node = root.child("map", required=True)
+    assert map_node is not None
+    located = _located_map_from(map_node, base, _positions_given(root)) if _is_located(map_node) else None
+    grid = located.layout if located is not None else _map_from(map_node, base)
+    start_raw, goal_raw = root.raw("start", required=True), root.raw("goal", required=True)
     start_heading = None
     if root.has("start_heading"):
         start_heading = heading_index(root.raw("start_heading"), f"{root.source}: start_heading")
@@ -263,16 +266,27 @@ def _mission_from(root: _Node, base: Path, *, planner: str | None, seed: int | N
             params = default_params(planner)
         name = planner
     geo_node = root.child("geo")
+    if located is not None and geo_node is not None:
+        raise root.error(f"is not needed: {map_node.key(located.kind)} places the map on Earth by its CRS; "
+                         "remove the geo section", "geo")
     geo = _geo_from(geo_node) if geo_node is not None else None
     vehicle_node = root.child("vehicle")
     vehicle = _vehicle_from(vehicle_node, max_turn) if vehicle_node is not None \
         else VehicleConfig(max_turn_deg=float(max_turn))
+    if located is not None:
+        geo = located.geo
+    start = _place(start_raw, grid, geo, f"{root.source}: start")
+    goal = _place(goal_raw, grid, geo, f"{root.source}: goal")
+    if located is not None:
+        grid, geo = located.finish(start, vehicle)
+    start = check_cell(grid, start, f"{root.source}: start")
+    goal = check_cell(grid, goal, f"{root.source}: goal")
     rally: tuple[Cell, ...] = ()
     if root.has("rally"):
         items = root.raw("rally")
         if not isinstance(items, list):
             raise root.error("must be a list of [row, col] cells", "rally")
-        rally = tuple(check_cell(grid, _cell_value(c, f"{root.source}: rally[{i}]"),
+        rally = tuple(check_cell(grid, _place(c, grid, geo, f"{root.source}: rally[{i}]"),
                                  f"{root.source}: rally[{i}]") for i, c in enumerate(items))
     root.done()
     return MissionConfig(source=root.source, grid=grid, start=start, goal=goal, rules=rules,
@@ -280,15 +294,31 @@ def _mission_from(root: _Node, base: Path, *, planner: str | None, seed: int | N
                          geo=geo, vehicle=vehicle, rally=rally)
 
 
+def _place(value: Any, grid: GridMap, geo: GeoConfig | None, where: str) -> Cell:
+    """A cell given as [row, col], or as {lat_deg, lon_deg} on a map placed on Earth."""
+    if not isinstance(value, dict):
+        return _cell_value(value, where)
+    if geo is None:
+        raise ConfigError(f"{where}: a position as lat_deg/lon_deg needs a map placed on Earth "
+                          "(a geo section, or a GeoTIFF/GeoJSON map); give [row, col]")
+    node = _Node(where.split(": ", 1)[0], where.split(": ", 1)[-1], value)
+    lat = node.number("lat_deg", lo=-90.0, hi=90.0)
+    lon = node.number("lon_deg", lo=-180.0, hi=180.0)
+    node.done()
+    from bcaca_mav.geo import geodetic2cell
+
+    row, col = geodetic2cell(lat, lon, geo, grid.shape)
+    cell = (int(row), int(col))
+    if not grid.in_bounds(cell):
+        raise ConfigError(f"{where} (lat {lat:.7f}, lon {lon:.7f}) is outside the map")
+    return cell
+
+
 def _cell_value(value: Any, where: str) -> Cell:
     if (not isinstance(value, (list, tuple)) or len(value) != 2
             or any(isinstance(v, bool) or not isinstance(v, int) for v in value)):
         raise ConfigError(f"{where} must be [row, col] with whole numbers, got {shown(value)}")
     return int(value[0]), int(value[1])
-
-
-def _cell(node: _Node, name: str) -> Cell:
-    return _cell_value(node.raw(name, required=True), f"{node.source}: {node.key(name)}")
 
 
 def _map_from(node: _Node, base: Path) -> GridMap:
@@ -320,6 +350,117 @@ def _map_from(node: _Node, base: Path) -> GridMap:
     except ConfigError as e:
         # The map's own error, and which mission file sent us there.
         raise ConfigError(f"{node.source}: {node.key('file')}: {e}") from None
+
+
+_LOCATED_KINDS = ("geotiff", "geojson")
+
+
+def _is_located(node: _Node) -> bool:
+    return any(node.has(k) for k in _LOCATED_KINDS)
+
+
+@dataclass(frozen=True, eq=False)
+class _LocatedMap:
+    """A map that brings its own place on Earth (GeoTIFF, GeoJSON). Its
+    obstacles wait for the start cell and the vehicle: a height raster blocks
+    what stands above the flight altitude, which is the cruise altitude above
+    the ground at the start, less the clearance."""
+
+    kind: str
+    source: str
+    raster: Any  # georef.GeoGrid: values (heights, or obstacle flags) and placement
+    values: str  # "height" or "obstacle"
+    zones: tuple[Any, ...]
+    clearance_m: float
+    ground_alt_m: float | None  # None: the height raster's ground at the start
+
+    @property
+    def layout(self) -> GridMap:
+        return GridMap(np.ones(self.raster.shape, dtype=bool), name=self.source)
+
+    @property
+    def geo(self) -> GeoConfig:
+        from bcaca_mav.georef import checked_placement
+
+        return checked_placement(self.raster, self.ground_alt_m or 0.0)
+
+    def finish(self, start: Cell, vehicle: VehicleConfig) -> tuple[GridMap, GeoConfig]:
+        from bcaca_mav.georef import burn_zones, checked_placement, height_obstacles
+
+        values = self.raster.values
+        if self.values == "height":
+            ground = float(values[start]) if self.ground_alt_m is None else self.ground_alt_m
+            if not math.isfinite(ground):
+                raise ConfigError(f"{self.source}: the start cell {list(start)} has no height in the raster")
+            blocked = height_obstacles(values, ground + vehicle.cruise_alt_m, self.clearance_m)
+        else:
+            ground = self.ground_alt_m or 0.0
+            blocked = ~(values == 0)  # NaN (no data) blocks too
+        if self.zones:
+            blocked |= burn_zones(self.zones, self.raster, flight_alt_m=vehicle.cruise_alt_m,
+                                  clearance_m=self.clearance_m)
+        return GridMap(~blocked, name=self.source), checked_placement(self.raster, ground)
+
+
+def _positions_given(root: _Node) -> list[tuple[float, float]]:
+    """The (lat_deg, lon_deg) of start, goal and rally points given as positions,
+    where they can be read (a bad one is reported when it is placed)."""
+    values = [root.data.get("start"), root.data.get("goal")]
+    rally = root.data.get("rally")
+    values += rally if isinstance(rally, list) else []
+    found = []
+    for v in values:
+        if isinstance(v, dict):
+            lat, lon = v.get("lat_deg"), v.get("lon_deg")
+            if all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in (lat, lon)) \
+                    and -90 <= lat <= 90 and -180 <= lon <= 180:
+                found.append((float(lat), float(lon)))
+    return found
+
+
+def _located_map_from(node: _Node, base: Path, positions: list[tuple[float, float]]) -> _LocatedMap:
+    from bcaca_mav import georef
+
+    kinds = [k for k in _LOCATED_KINDS if node.has(k)]
+    others = [k for k in ("file", "rows") if node.has(k)]
+    if len(kinds) + len(others) != 1:
+        raise node.error("needs exactly one of 'file', 'rows', 'geotiff' or 'geojson'")
+    kind = kinds[0]
+
+    def path_of(value: Any, key: str) -> Path:
+        if not isinstance(value, str) or not value:
+            raise node.error(f"must be a file name, got {_kind(value)}", key)
+        return (base / value) if not Path(value).is_absolute() else Path(value)
+
+    def files(key: str) -> list[tuple[Path, str]]:
+        value = node.raw(key, [])
+        listed = value if isinstance(value, list) else [value]
+        return [(path_of(v, key), f"{node.source}: {node.key(key)}: {v}") for v in listed]
+
+    clearance = node.number("clearance_m", 10.0, lo=0.0, hi=10000.0)
+    ground = node.number("ground_alt_m", None, lo=-500.0, hi=9000.0) if node.has("ground_alt_m") else None
+    zones: list[Any] = []
+    if kind == "geotiff":
+        target = node.raw("geotiff")
+        source = f"{node.source}: {node.key('geotiff')}: {target}"
+        values = node.choice("values", ("height", "obstacle"))
+        raster = georef.read_geotiff(path_of(target, "geotiff"), source)
+        for path, where in files("no_fly"):
+            zones += georef.read_zones(path, where)
+    else:
+        found = files("geojson")
+        if not found:
+            raise node.error("must name at least one GeoJSON file", "geojson")
+        for path, where in found + files("no_fly"):
+            zones += georef.read_zones(path, where)
+        source = found[0][1]
+        cell_size = node.number("cell_size_m", lo=0.0, hi=10000.0, lo_open=True)
+        padding = node.number("padding_m", 0.0, lo=0.0, hi=100000.0)
+        raster = georef.grid_around(zones, cell_size, padding, source, positions=positions)
+        values = "obstacle"
+    node.done()
+    return _LocatedMap(kind=kind, source=source, raster=raster, values=values, zones=tuple(zones),
+                       clearance_m=clearance, ground_alt_m=ground)
 
 
 def default_params(planner: str) -> BcacaParams | AcaParams | ExactParams:

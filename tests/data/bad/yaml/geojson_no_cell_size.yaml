@@ -1,0 +1,3 @@
+map: {geojson: ../../../../missions/maps/canberra_zones.geojson}
+start: [0, 0]
+goal: [2, 2]

@@ -1,0 +1,3 @@
+map: {geojson: ../geo/swapped.geojson, cell_size_m: 10}
+start: [0, 0]
+goal: [2, 2]

@@ -1,0 +1,3 @@
+map: {geotiff: ../geo/oblong.tif}
+start: [0, 0]
+goal: [2, 2]

@@ -1,0 +1,3 @@
+map: {geotiff: ../../../../missions/maps/canberra_dsm.tif, values: height}
+start: [6, 102]
+goal: [40, 80]
