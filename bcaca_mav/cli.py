@@ -9,7 +9,9 @@ import argparse
 import json
 import logging
 import math
+import os
 import sys
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -24,6 +26,7 @@ from bcaca_mav.config import (
     check_turn_limit,
     default_params,
     heading_index,
+    load_fleet,
     load_mission,
     parse_cell_text,
 )
@@ -109,6 +112,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="include the geofence: map boundary included, obstacles excluded")
     add_planner_options(e)
     e.set_defaults(handler=cmd_export)
+
+    pb = sub.add_parser("plan-batch", help="plan a fleet's missions in parallel: one mission file each and a summary")
+    pb.add_argument("fleet", help="fleet file (YAML): a missions: list, each entry a mission or changes to a base")
+    pb.add_argument("-o", "--output", required=True, help="output folder: NAME.plan (or --format) per mission, summary.csv")
+    pb.add_argument("--format", choices=EXPORT_FORMATS, default="plan", help="mission file format (default plan)")
+    pb.add_argument("--workers", type=_positive_int, help="worker processes on this machine (default: one per core)")
+    pb.add_argument("--dask", metavar="ADDRESS",
+                    help="plan on a Dask distributed cluster instead, e.g. tcp://127.0.0.1:8786 (needs bcaca-mav[dask])")
+    add_planner_options(pb)
+    pb.set_defaults(handler=cmd_plan_batch)
 
     s = sub.add_parser("show", help="print a readable summary of a .plan or .waypoints file")
     s.add_argument("file", help="a .plan, .waypoints or .geojson mission file")
@@ -342,6 +355,45 @@ def cmd_export(args: argparse.Namespace) -> int:
     for path in export_mission(config, fmt, args.output, fence=args.fence):
         print(f"wrote {path}")
     return EXIT_OK
+
+
+def cmd_plan_batch(args: argparse.Namespace) -> int:
+    from bcaca_mav.batch import run_batch, write_outcomes
+
+    entries = load_fleet(args.fleet, planner=args.planner, seed=args.seed)
+    where = f"the Dask cluster at {args.dask}" if args.dask else f"{args.workers or os.cpu_count() or 1} processes"
+    print(f"planning {len(entries)} missions on {where}", flush=True)
+    started = time.perf_counter()
+    done = [0]
+
+    def progress(outcome) -> None:
+        done[0] += 1
+        if sys.stdout.isatty():
+            print(f"\r{done[0]}/{len(entries)} planned", end="", flush=True)
+
+    outcomes = run_batch(entries, args.format, workers=args.workers, dask_address=args.dask, on_done=progress)
+    elapsed_s = time.perf_counter() - started
+    if sys.stdout.isatty():
+        print()
+    written = write_outcomes(outcomes, Path(args.output))
+    print(format_batch_table(outcomes))
+    failed = [o for o in outcomes if not o.success]
+    print(f"{len(outcomes) - len(failed)} of {len(outcomes)} planned in {elapsed_s:.2f} s "
+          f"({len(outcomes) / elapsed_s:.1f} missions/s); wrote {len(written)} files to {args.output} "
+          f"(summary: {written[-1]})")
+    for o in failed:
+        print(f"bcaca-mav: {o.name}: {one_line(o.error)}", file=sys.stderr)
+    return EXIT_NO_PATH if failed else EXIT_OK
+
+
+def format_batch_table(outcomes) -> str:
+    rows = [("mission", "planner", "ok", "length m", "turns", "items", "plan ms")]
+    for o in outcomes:
+        rows.append((o.name, o.planner, "yes" if o.success else "NO", "-" if o.length_m is None else f"{o.length_m:.0f}",
+                     "-" if o.turns is None else str(o.turns), "-" if o.mission_items is None else str(o.mission_items),
+                     f"{o.plan_time_s * 1000:.1f}"))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    return "\n".join("  ".join(c.ljust(w) if i < 2 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths))) for r in rows)
 
 
 def cmd_show(args: argparse.Namespace) -> int:

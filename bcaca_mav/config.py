@@ -224,8 +224,94 @@ def check_cell(grid: GridMap, cell: Cell, where: str) -> Cell:
 def load_mission(path: str | Path, *, planner: str | None = None, seed: int | None = None) -> MissionConfig:
     """Read and validate a mission file. ``planner``/``seed`` override the file."""
     path = Path(path)
+    data = _yaml_document(path, "mission", empty="a mission needs map, start and goal")
+    root = _Node(str(path), "", data)
+    return _mission_from(root, path.parent, planner=planner, seed=seed)
+
+
+@dataclass(frozen=True)
+class FleetEntry:
+    """One vehicle's mission of a fleet file: its name and its checked configuration."""
+
+    name: str
+    config: MissionConfig
+
+
+#: Fleet files list at most this many missions.
+MAX_FLEET_MISSIONS = 100_000
+
+
+def load_fleet(path: str | Path, *, planner: str | None = None, seed: int | None = None) -> tuple[FleetEntry, ...]:
+    """A fleet file: many missions in one file, every one checked before any is planned.
+
+    Layout::
+
+        base: paper_concave.yaml        # optional: a mission file every entry starts from
+        missions:
+          - name: north                 # names the output file; unique, letters, digits, - _ .
+            start: [19, 0]              # any mission key: replaces the base's (or the entry's mission's)
+            goal: [0, 19]
+          - name: arena
+            mission: other.yaml         # this entry starts from another mission file instead
+
+    A path inside a map entry is relative to the file that gives that map entry.
+    """
+    path = Path(path)
     source = str(path)
-    text = read_text(path, "mission")
+    root = _Node(source, "", _yaml_document(path, "fleet"))
+    base_doc, base_dir = None, path.parent
+    if root.has("base"):
+        base_doc, base_dir = _referenced_document(root, "base", path.parent)
+    listed = root.raw("missions", required=True)
+    if not isinstance(listed, list) or not listed:
+        raise root.error("must be a non-empty list of missions", "missions")
+    if len(listed) > MAX_FLEET_MISSIONS:
+        raise root.error(f"lists {len(listed)} missions; at most {MAX_FLEET_MISSIONS}", "missions")
+    root.done()
+    entries: list[FleetEntry] = []
+    names: set[str] = set()
+    for i, raw in enumerate(listed):
+        entry = _Node(source, f"missions[{i}]", raw)
+        name = entry.raw("name", required=True)
+        if not isinstance(name, str) or not name or not all(ch.isascii() and (ch.isalnum() or ch in "-_.") for ch in name) \
+                or name.startswith("."):
+            raise entry.error(f"must be a file-name-safe name (letters, digits, - _ .), got {shown(name)}", "name")
+        if name in names:
+            raise entry.error(f"{shown(name)} is used by an earlier mission; names must be unique", "name")
+        names.add(name)
+        doc, doc_dir = dict(base_doc or {}), base_dir
+        if entry.has("mission"):
+            doc, doc_dir = _referenced_document(entry, "mission", path.parent)
+            doc = dict(doc)
+        if "map" in entry.data:
+            doc_dir = path.parent
+        doc.update(entry.data)
+        config = _mission_from(_Node(f"{source}: missions[{i}] ({name})", "", doc), doc_dir,
+                               planner=planner, seed=seed)
+        entries.append(FleetEntry(name=name, config=config))
+    return tuple(entries)
+
+
+def _referenced_document(node: _Node, key: str, base: Path) -> tuple[dict, Path]:
+    value = node.raw(key)
+    if not isinstance(value, str) or not value:
+        raise node.error(f"must be a mission file name, got {_kind(value)}", key)
+    target = base / value if not Path(value).is_absolute() else Path(value)
+    doc = _yaml_document(target, "mission", shown_as=f"{node.source}: {node.key(key)}: {value}")
+    if not isinstance(doc, dict):
+        raise node.error(f"{shown(value)} is not a mission file (a mapping of keys)", key)
+    return doc, target.parent
+
+
+def _yaml_document(path: Path, what: str, *, shown_as: str | None = None, empty: str = "") -> Any:
+    """The YAML document of a file; errors name it (as ``shown_as`` when given)."""
+    source = shown_as or str(path)
+    try:
+        text = read_text(path, what)
+    except ConfigError as e:
+        if shown_as is None:
+            raise
+        raise ConfigError(f"{shown_as}: {e}") from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as e:
@@ -234,11 +320,10 @@ def load_mission(path: str | Path, *, planner: str | None = None, seed: int | No
         problem = getattr(e, "problem", None) or "malformed YAML"
         raise ConfigError(f"{source}{where}: not valid YAML ({problem})") from None
     except RecursionError:
-        raise ConfigError(f"{source}: not a mission file: nested too deeply to read") from None
+        raise ConfigError(f"{source}: not a {what} file: nested too deeply to read") from None
     if data is None:
-        raise ConfigError(f"{source}: empty file; a mission needs map, start and goal")
-    root = _Node(source, "", data)
-    return _mission_from(root, path.parent, planner=planner, seed=seed)
+        raise ConfigError(f"{source}: empty file" + (f"; {empty}" if empty else ""))
+    return data
 
 
 def _mission_from(root: _Node, base: Path, *, planner: str | None, seed: int | None) -> MissionConfig:
