@@ -7,7 +7,10 @@ message names the file and the key path and says what would be valid:
 Layout of a mission file (only map, start and goal are required)::
 
     map: {file: maps/x.map}            # or rows: [...]; matrix: one_is_free; image: threshold
-    start: [row, col]
+                                       # or geotiff: x.tif with values: height|obstacle, clearance_m,
+                                       # no_fly: [zones.geojson]; or geojson: zones.geojson with
+                                       # cell_size_m, padding_m (these bring their own place on Earth)
+    start: [row, col]                  # or {lat_deg, lon_deg} on a map placed on Earth
     goal: [row, col]
     start_heading: E                   # optional: E NE N NW W SW S SE, or compass degrees
     moves: {max_turn_deg: 90, corner_cutting: false}
