@@ -98,7 +98,7 @@ def measure(planner: str, n: int, turn: int, timeout_s: float) -> dict:
     except subprocess.TimeoutExpired:
         return {"error": f"over {timeout_s:g} s"}
     if proc.returncode != 0:
-        last = (proc.stderr.strip().splitlines() or ["exit %d" % proc.returncode])[-1]
+        last = (proc.stderr.strip().splitlines() or [f"exit {proc.returncode}"])[-1]
         return {"error": last[:80]}
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
