@@ -382,7 +382,8 @@ def _replace_rules(config: MissionConfig, rules: MoveRules, args: argparse.Names
     heading = rules.start_heading if args.start_heading is None else heading_index(
         _number_or_text(args.start_heading), "--start-heading")
     corner = rules.corner_cutting or bool(args.corner_cutting)
-    return replace(config, rules=MoveRules(max_turn_deg=max_turn, corner_cutting=corner, start_heading=heading))
+    # replace(), not a new MoveRules: the vehicle's flyability rules stay.
+    return replace(config, rules=replace(rules, max_turn_deg=max_turn, corner_cutting=corner, start_heading=heading))
 
 
 def _number_or_text(text: str) -> float | str:

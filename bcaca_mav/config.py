@@ -14,13 +14,17 @@ Layout of a mission file (only map, start and goal are required)::
     planner: {name: bcaca, ants: 30, rounds: 10, ...}
     geo: {origin: {lat_deg, lon_deg, alt_m}, origin_at: top-left, cell_size_m: 10, rotation_deg: 0}
     vehicle: {firmware: ardupilot, type: copter, takeoff_alt_m: 20, cruise_alt_m: 30, ...}
+      # kinematics (bcaca_mav/vehicle.py): clearance_margin_m; copter: accel_m_s2,
+      # waypoint_radius_m; plane: bank_limit_deg or turn_radius_m, wp_radius_m,
+      # loiter_radius_m, l1_period_s, l1_damping, takeoff_pitch_deg, takeoff_dist_m,
+      # glide_slope_deg or landing_approach_m, flare_alt_m, flare_sec_s, rollout_m
     rally: [[row, col], ...]
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -28,9 +32,10 @@ import yaml
 
 from bcaca_mav.errors import ConfigError, shown
 from bcaca_mav.grid import Cell, GridMap, from_rows, load_image, load_matrix, load_movingai
-from bcaca_mav.planning.moves import HEADING_NAMES, MoveRules
+from bcaca_mav.planning.moves import HEADING_NAMES, MoveRules, ray_headings
 from bcaca_mav.planning.params import AcaParams, BcacaParams, ExactParams
 from bcaca_mav.textfile import read_text
+from bcaca_mav.vehicle import CopterKinematics, Kinematics, PlaneKinematics
 
 PLANNER_NAMES = ("bcaca", "bcaca-paper", "aca", "exact")
 ORIGIN_CORNERS = ("top-left", "top-right", "bottom-left", "bottom-right", "center")
@@ -63,6 +68,9 @@ class VehicleConfig:
     acceptance_radius_m: float = 2.0
     max_turn_deg: float = 90.0
     end_action: str = "RTL"
+    # How close (metres) the predicted track may come to an obstacle or the map's edge.
+    clearance_margin_m: float = 2.0
+    kinematics: Kinematics = field(default_factory=CopterKinematics)
 
 
 @dataclass(frozen=True)
@@ -267,6 +275,8 @@ def _mission_from(root: _Node, base: Path, *, planner: str | None, seed: int | N
     vehicle_node = root.child("vehicle")
     vehicle = _vehicle_from(vehicle_node, max_turn) if vehicle_node is not None \
         else VehicleConfig(max_turn_deg=float(max_turn))
+    if geo is not None:
+        rules = flight_rules(rules, vehicle, geo.cell_size_m, grid, goal)
     rally: tuple[Cell, ...] = ()
     if root.has("rally"):
         items = root.raw("rally")
@@ -278,6 +288,30 @@ def _mission_from(root: _Node, base: Path, *, planner: str | None, seed: int | N
     return MissionConfig(source=root.source, grid=grid, start=start, goal=goal, rules=rules,
                          planner=name, params=params, seed=seed if seed is not None else file_seed,
                          geo=geo, vehicle=vehicle, rally=rally)
+
+
+def flight_rules(rules: MoveRules, vehicle: VehicleConfig, cell_size_m: float, grid: GridMap,
+                 goal: Cell) -> MoveRules:
+    """The move rules with the vehicle's flyability in cells: the room each turn
+    needs (R tan(theta / 2), or a copter's waypoint radius), a plane's takeoff
+    run and final approach, the headings its rollout fits, and the clearance
+    margin. Room that any single move already holds is left out, so that a
+    copter on ordinary cells plans exactly as without it."""
+    k = vehicle.kinematics
+    room = tuple(k.turn_room_m(45.0 * s) / cell_size_m for s in range(1, 5))
+    start_room = k.takeoff_run_m / cell_size_m
+    landing = vehicle.end_action == "LAND"
+    goal_room = k.landing_approach_m(vehicle.cruise_alt_m) / cell_size_m if landing else 0.0
+    finite = [v for v in room if math.isfinite(v)]
+    biggest = max(finite, default=0.0)
+    trivial = len(finite) == 4 and 2 * biggest <= 1.0 and start_room + biggest <= 1.0 and biggest + goal_room <= 1.0
+    margin = vehicle.clearance_margin_m / cell_size_m
+    goal_headings = None
+    if k.is_plane and landing and k.rollout_m > 0:
+        goal_headings = ray_headings(grid.free, goal, k.rollout_m / cell_size_m, margin)
+    return replace(rules, turn_room_cells=None if trivial else room,  # type: ignore[arg-type]
+                   start_room_cells=0.0 if trivial else start_room, goal_room_cells=0.0 if trivial else goal_room,
+                   goal_headings=goal_headings, clearance_cells=margin)
 
 
 def _cell_value(value: Any, where: str) -> Cell:
@@ -431,23 +465,78 @@ def _geo_from(node: _Node) -> GeoConfig:
     return geo
 
 
+_COPTER_KEYS = ("accel_m_s2", "waypoint_radius_m")
+_PLANE_KEYS = ("bank_limit_deg", "turn_radius_m", "wp_radius_m", "loiter_radius_m", "l1_period_s", "l1_damping",
+               "takeoff_pitch_deg", "takeoff_dist_m", "glide_slope_deg", "landing_approach_m", "flare_alt_m",
+               "flare_sec_s", "rollout_m")
+
+
 def _vehicle_from(node: _Node, max_turn_default: int) -> VehicleConfig:
+    vehicle_type = node.choice("type", VEHICLE_TYPES, "copter")
+    plane = vehicle_type == "plane"
+    for key in _COPTER_KEYS if plane else _PLANE_KEYS:
+        if node.has(key):
+            raise node.error(f"is a {'copter' if plane else 'plane'} key; vehicle.type is {vehicle_type}", key)
+    defaults: Kinematics = PlaneKinematics() if plane else CopterKinematics()
     speed = None
     if node.has("cruise_speed_m_s"):
         raw = node.data.get("cruise_speed_m_s")
         speed = None if raw is None else node.number("cruise_speed_m_s", lo=0.0, hi=100.0, lo_open=True)
         node.data.pop("cruise_speed_m_s", None)
     else:
-        speed = VehicleConfig.cruise_speed_m_s
+        speed = defaults.cruise_speed_m_s if plane else VehicleConfig.cruise_speed_m_s
+    takeoff_alt = node.number("takeoff_alt_m", PlaneKinematics.takeoff_alt_m if plane else 20.0,
+                              lo=0.0, hi=10000.0, lo_open=True)
+    kinematics = _plane_from(node, speed, takeoff_alt) if plane else _copter_from(node, speed)
     vehicle = VehicleConfig(
         firmware=node.choice("firmware", FIRMWARES, "ardupilot"),
-        vehicle_type=node.choice("type", VEHICLE_TYPES, "copter"),
-        takeoff_alt_m=node.number("takeoff_alt_m", 20.0, lo=0.0, hi=10000.0, lo_open=True),
+        vehicle_type=vehicle_type,
+        takeoff_alt_m=takeoff_alt,
         cruise_alt_m=node.number("cruise_alt_m", 30.0, lo=0.0, hi=10000.0, lo_open=True),
         cruise_speed_m_s=speed,
         acceptance_radius_m=node.number("acceptance_radius_m", 2.0, lo=0.0, hi=1000.0, lo_open=True),
         max_turn_deg=node.number("max_turn_deg", float(max_turn_default), lo=0.0, hi=180.0, lo_open=True),
         end_action=node.choice("end_action", END_ACTIONS, "RTL"),
+        clearance_margin_m=node.number("clearance_margin_m", VehicleConfig.clearance_margin_m, lo=0.0, hi=1000.0),
+        kinematics=kinematics,
     )
     node.done()
     return vehicle
+
+
+def _copter_from(node: _Node, speed: float | None) -> CopterKinematics:
+    d = CopterKinematics()
+    return CopterKinematics(
+        cruise_speed_m_s=d.cruise_speed_m_s if speed is None else speed,
+        accel_m_s2=node.number("accel_m_s2", d.accel_m_s2, lo=0.0, hi=100.0, lo_open=True),
+        waypoint_radius_m=node.number("waypoint_radius_m", d.waypoint_radius_m, lo=0.0, hi=1000.0),
+    )
+
+
+def _plane_from(node: _Node, speed: float | None, takeoff_alt_m: float) -> PlaneKinematics:
+    d = PlaneKinematics()
+    radius = node.number("turn_radius_m", None, lo=0.0, hi=10000.0, lo_open=True) if node.has("turn_radius_m") else None
+    if radius is not None and node.has("bank_limit_deg"):
+        raise node.error("and turn_radius_m both give the turn radius; give one of them", "bank_limit_deg")
+    approach = None
+    if node.has("landing_approach_m"):
+        if node.has("glide_slope_deg"):
+            raise node.error("and landing_approach_m both give the final approach; give one of them", "glide_slope_deg")
+        approach = node.number("landing_approach_m", lo=0.0, hi=100000.0, lo_open=True)
+    return PlaneKinematics(
+        cruise_speed_m_s=d.cruise_speed_m_s if speed is None else speed,
+        bank_limit_deg=node.number("bank_limit_deg", d.bank_limit_deg, lo=0.0, hi=89.0, lo_open=True),
+        turn_radius_given_m=radius,
+        wp_radius_m=node.number("wp_radius_m", d.wp_radius_m, lo=0.0, hi=10000.0, lo_open=True),
+        loiter_radius_m=node.number("loiter_radius_m", d.loiter_radius_m, lo=0.0, hi=10000.0, lo_open=True),
+        l1_period_s=node.number("l1_period_s", d.l1_period_s, lo=1.0, hi=60.0),
+        l1_damping=node.number("l1_damping", d.l1_damping, lo=0.6, hi=1.0),
+        takeoff_pitch_deg=node.number("takeoff_pitch_deg", d.takeoff_pitch_deg, lo=0.0, hi=45.0, lo_open=True),
+        takeoff_alt_m=takeoff_alt_m,
+        takeoff_dist_m=node.number("takeoff_dist_m", d.takeoff_dist_m, lo=0.0, hi=100000.0),
+        glide_slope_deg=node.number("glide_slope_deg", d.glide_slope_deg, lo=0.0, hi=45.0, lo_open=True),
+        landing_approach_given_m=approach,
+        flare_alt_m=node.number("flare_alt_m", d.flare_alt_m, lo=0.0, hi=100.0),
+        flare_sec_s=node.number("flare_sec_s", d.flare_sec_s, lo=0.0, hi=60.0),
+        rollout_m=node.number("rollout_m", d.rollout_m, lo=0.0, hi=10000.0),
+    )

@@ -45,11 +45,12 @@ def octile(a: Cell, b: Cell) -> float:
 
 
 @functools.lru_cache(maxsize=16)
-def _moves_by_cell(grid: GridMap, corner_cutting: bool) -> list[list[tuple[int, int, float]]]:
+def _moves_by_cell(grid: GridMap, corner_cutting: bool, clearance_cells: float = 0.0) -> list[list[tuple[int, int, float]]]:
     """Per cell id (row * cols + col): its possible moves as (k, next cell id,
     length). Built once per map and rule set: repeated queries on one map
     (a benchmark, a mission planned again) skip it."""
-    return _move_lists(move_mask(grid, MoveRules(corner_cutting=corner_cutting)), grid.cols)
+    rules = MoveRules(corner_cutting=corner_cutting, clearance_cells=clearance_cells)
+    return _move_lists(move_mask(grid, rules), grid.cols)
 
 
 def _move_lists(mask: np.ndarray, cols: int) -> list[list[tuple[int, int, float]]]:
@@ -65,7 +66,10 @@ def shortest_path(grid: GridMap, start: Cell, goal: Cell, rules: MoveRules,
     ``mask`` (rows, cols, 8) may restrict the moves further (e.g. to a corridor)."""
     check_endpoints(grid, start, goal)
     cols = grid.cols
-    moves = _moves_by_cell(grid, rules.corner_cutting) if mask is None else _move_lists(mask, cols)
+    moves = _moves_by_cell(grid, rules.corner_cutting, rules.clearance_cells) if mask is None \
+        else _move_lists(mask, cols)
+    if rules.needs_room or rules.goal_headings is not None:
+        return _shortest_path_room(moves, cols, start, goal, rules)
     gr, gc = goal
     goal_id = gr * cols + gc
     turn_limited = rules.max_turn_steps < 4
@@ -103,15 +107,108 @@ def shortest_path(grid: GridMap, start: Cell, goal: Cell, rules: MoveRules,
                 dr, dc = abs(r - gr), abs(c - gc)
                 push(heap, (ng + dr + dc + diag * (dr if dr < dc else dc), ng, nxt))
     if end_state < 0:
-        raise NoPathError(
-            f"no path from {start} to {goal} with turns of at most {rules.max_turn_deg} degrees"
-            f"{'' if rules.corner_cutting else ' and no corner cutting'}"
-        )
+        raise _no_path(start, goal, rules)
     path: list[Cell] = []
     s = end_state
     while s >= 0:
         path.append(divmod(s // 9, cols))
         s = parent[s]
+    path.reverse()
+    return path, best[end_state]
+
+
+def _no_path(start: Cell, goal: Cell, rules: MoveRules) -> NoPathError:
+    extra = ""
+    if rules.clearance_cells > 0:
+        extra += f", {rules.clearance_cells:.2f} cells from obstacles"
+    if rules.needs_room:
+        extra += ", legs long enough for the vehicle's turns"
+    return NoPathError(
+        f"no path from {start} to {goal} with turns of at most {rules.max_turn_deg} degrees"
+        f"{'' if rules.corner_cutting else ' and no corner cutting'}{extra}"
+    )
+
+
+_START = 5  # "previous turn" of the first leg: the start's room applies
+
+
+def _shortest_path_room(moves: list[list[tuple[int, int, float]]], cols: int, start: Cell, goal: Cell,
+                        rules: MoveRules) -> tuple[list[Cell], float]:
+    """A* over (cell, heading, previous turn, steps on the current leg).
+
+    A turn of s at the end of a leg is allowed when the leg (steps x step
+    length) holds the previous turn's room and this one's; the goal is reached
+    when the last leg holds the last turn's room and the goal's. Steps are
+    counted up to a cap beyond which every condition holds, so states past the
+    cap are equivalent and merged: the search is still exact."""
+    room = [0.0] + [rules.room(t) for t in range(1, 5)]
+    prev_need = room + [rules.start_room_cells]  # index: previous turn 0..4, or _START
+    finite = [v for v in prev_need + [rules.goal_room_cells] if math.isfinite(v)]
+    cap = int(math.ceil(2 * max(finite, default=0.0))) + 1
+    m = cap + 1
+    steps = STEP_LENGTH.tolist()
+    turn_table = allowed_turns(rules).tolist()
+    turn_size = [[min(abs(h - k) % 8, 8 - abs(h - k) % 8) for k in range(8)] for h in range(8)]
+    goal_room = rules.goal_room_cells
+    goal_headings = rules.goal_headings
+    gr, gc = goal
+    goal_id = gr * cols + gc
+    h0 = NO_HEADING if rules.start_heading is None else rules.start_heading
+    start_state = (((start[0] * cols + start[1]) * 9 + h0) * 6 + _START) * m
+    if start == goal:
+        return [start], 0.0
+    best = {start_state: 0.0}
+    parent: dict[int, int] = {start_state: -1}
+    heap = [(octile(start, goal), 0.0, start_state)]
+    push, pop = heapq.heappush, heapq.heappop
+    diag = SQRT2 - 2.0
+    end_state = -1
+    while heap:
+        _, g, state = pop(heap)
+        if g > best[state]:
+            continue
+        rest, n = divmod(state, m)
+        rest, p = divmod(rest, 6)
+        cell, h = divmod(rest, 9)
+        leg = n * steps[h] if h < 8 else 0.0
+        if cell == goal_id and h < 8 and leg >= prev_need[p] + goal_room - 1e-9 \
+                and (goal_headings is None or h in goal_headings):
+            end_state = state
+            break
+        allowed = turn_table[h]
+        for k, nxt_cell, step in moves[cell]:
+            if not allowed[k]:
+                continue
+            if h == NO_HEADING:
+                np_, nn = _START, 1
+            elif k == h:
+                np_, nn = p, (n + 1 if n < cap else cap)
+            else:
+                s = turn_size[h][k]
+                if p == _START and n == 0:
+                    # On the spot at the start: a vehicle with no takeoff run turns there freely.
+                    if prev_need[_START] > 0:
+                        continue
+                    np_, nn = _START, 1
+                else:
+                    if leg < prev_need[p] + room[s] - 1e-9:
+                        continue
+                    np_, nn = s, 1
+            nxt = ((nxt_cell * 9 + k) * 6 + np_) * m + nn
+            ng = g + step
+            if ng < best.get(nxt, math.inf) - 1e-12:
+                best[nxt] = ng
+                parent[nxt] = state
+                r, c = divmod(nxt_cell, cols)
+                dr, dc = abs(r - gr), abs(c - gc)
+                push(heap, (ng + dr + dc + diag * (dr if dr < dc else dc), ng, nxt))
+    if end_state < 0:
+        raise _no_path(start, goal, rules)
+    path: list[Cell] = []
+    s_ = end_state
+    while s_ >= 0:
+        path.append(divmod(s_ // (m * 6 * 9), cols))
+        s_ = parent[s_]
     path.reverse()
     return path, best[end_state]
 

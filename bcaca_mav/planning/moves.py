@@ -42,12 +42,42 @@ class MoveRules:
     max_turn_deg: int = 90
     corner_cutting: bool = False
     start_heading: int | None = None
+    # Flyability (all in cells; the defaults ask for nothing). turn_room_cells[s - 1]:
+    # the straight leg a turn of 45 * s degrees needs on each side of its cell (a
+    # plane's R tan(theta / 2), a copter's waypoint radius); a leg between two turns
+    # must hold both. start_room_cells: straight leg before the first turn (a plane's
+    # takeoff run); goal_room_cells: straight leg into the goal after the last turn
+    # (a plane's final approach). goal_headings: the headings the path may arrive at
+    # the goal with (a plane's rollout must fit beyond it), None for any.
+    # clearance_cells: no move passes closer than this to an obstacle or the map's edge.
+    turn_room_cells: tuple[float, float, float, float] | None = None
+    start_room_cells: float = 0.0
+    goal_room_cells: float = 0.0
+    goal_headings: frozenset[int] | None = None
+    clearance_cells: float = 0.0
 
     def __post_init__(self) -> None:
         if isinstance(self.max_turn_deg, bool) or self.max_turn_deg not in (45, 90, 135, 180):
             raise ConfigError(f"max_turn_deg must be a multiple of 45 in [45, 180], got {self.max_turn_deg!r}")
         if self.start_heading is not None and self.start_heading not in range(8):
             raise ConfigError(f"start_heading must be a heading index 0..7 (E, NE, ... SE), got {self.start_heading!r}")
+        if self.turn_room_cells is not None and (len(self.turn_room_cells) != 4 or min(self.turn_room_cells) < 0):
+            raise ConfigError(f"turn_room_cells must be four lengths >= 0 (45, 90, 135, 180 degrees), "
+                              f"got {self.turn_room_cells!r}")
+        if self.start_room_cells < 0 or self.goal_room_cells < 0 or self.clearance_cells < 0:
+            raise ConfigError("start_room_cells, goal_room_cells and clearance_cells must be >= 0")
+
+    @property
+    def needs_room(self) -> bool:
+        """Whether legs have a minimum length (the search then tracks how long the current leg is)."""
+        return (self.turn_room_cells is not None and max(self.turn_room_cells) > 0) \
+            or self.start_room_cells > 0 or self.goal_room_cells > 0
+
+    def room(self, turn: int) -> float:
+        """The leg a turn of ``turn`` 45-degree steps (0..4) needs on each side, in cells."""
+        if turn == 0 or self.turn_room_cells is None:
+            return 0.0
+        return self.turn_room_cells[turn - 1]
 
     @property
     def max_turn_steps(self) -> int:
@@ -97,6 +127,79 @@ def move_mask(grid: GridMap, rules: MoveRules) -> np.ndarray:
         if dr and dc and not rules.corner_cutting:
             ok &= shifted(dr, 0) & shifted(0, dc)
         mask[:, :, k] = ok
+    if rules.clearance_cells > 0:
+        mask &= clearance_move_mask(free, rules.clearance_cells)
+    return mask
+
+
+def clear_points(free: np.ndarray, margin_cells: float, d_row: float, d_col: float) -> np.ndarray:
+    """bool (rows, cols): the point (row + d_row, col + d_col), d_* in {0, 0.5},
+    is at least ``margin_cells`` from every obstacle cell (a unit square) and
+    from the map's edge (outside the map counts as obstacle)."""
+    rows, cols = free.shape
+    reach = int(math.ceil(margin_cells + 1))
+    padded = np.zeros((rows + 2 * reach, cols + 2 * reach), dtype=bool)
+    padded[reach:reach + rows, reach:reach + cols] = ~free
+    near = np.zeros((rows, cols), dtype=bool)
+    for i in range(-reach, reach + 1):
+        for j in range(-reach, reach + 1):
+            # Distance from the point to the square of cell (row + i, col + j).
+            gap_r = max(abs(i - d_row) - 0.5, 0.0)
+            gap_c = max(abs(j - d_col) - 0.5, 0.0)
+            if math.hypot(gap_r, gap_c) < margin_cells - 1e-9:
+                near |= padded[reach + i: reach + i + rows, reach + j: reach + j + cols]
+    return ~near
+
+
+def point_clearance(free: np.ndarray, row: float, col: float, within: float) -> float:
+    """Distance (cells) from the point (row, col) to the nearest obstacle cell
+    square or the map's edge, looked for up to ``within``; ``within`` if none is nearer."""
+    rows, cols = free.shape
+    best = min(within, row + 0.5, col + 0.5, rows - 0.5 - row, cols - 0.5 - col)
+    reach = int(math.ceil(within)) + 1
+    r0, c0 = int(round(row)), int(round(col))
+    for r in range(max(0, r0 - reach), min(rows, r0 + reach + 1)):
+        for c in range(max(0, c0 - reach), min(cols, c0 + reach + 1)):
+            if not free[r, c]:
+                d = math.hypot(max(abs(r - row) - 0.5, 0.0), max(abs(c - col) - 0.5, 0.0))
+                best = min(best, d)
+    return best
+
+
+def ray_headings(free: np.ndarray, cell: Cell, length_cells: float, margin_cells: float) -> frozenset[int]:
+    """The headings h along which the straight line from ``cell`` for
+    ``length_cells`` stays ``margin_cells`` clear of obstacles and the map's edge
+    (sampled every quarter cell): where a plane can roll out after landing."""
+    ok = set()
+    n = max(1, int(math.ceil(length_cells * 4)))
+    for h, (dr, dc) in enumerate(DIRECTIONS):
+        ur, uc = dr / math.hypot(dr, dc), dc / math.hypot(dr, dc)
+        if all(point_clearance(free, cell[0] + ur * length_cells * i / n, cell[1] + uc * length_cells * i / n,
+                               margin_cells + 1) >= margin_cells for i in range(n + 1)):
+            ok.add(h)
+    return frozenset(ok)
+
+
+def clearance_move_mask(free: np.ndarray, margin_cells: float) -> np.ndarray:
+    """bool (rows, cols, 8): move k from a cell keeps ``margin_cells`` from obstacles
+    at its start, its middle and its end. (The final word is the predicted track's
+    exact check; this keeps planners from paths that cannot pass it.)"""
+    rows, cols = free.shape
+    centre = clear_points(free, margin_cells, 0.0, 0.0)
+    halves = {(a, b): clear_points(free, margin_cells, a, b) for a in (0.0, 0.5) for b in (0.0, 0.5)}
+    padded = np.zeros((rows + 2, cols + 2), dtype=bool)
+    padded[1:-1, 1:-1] = centre
+    mask = np.zeros((rows, cols, 8), dtype=bool)
+    for k, (dr, dc) in enumerate(DIRECTIONS):
+        end = padded[1 + dr: 1 + dr + rows, 1 + dc: 1 + dc + cols]
+        # The middle of the move from (r, c) is (r + dr/2, c + dc/2): a half point of
+        # the cell min(r, r + dr), min(c, c + dc).
+        mid = halves[(0.5 if dr else 0.0, 0.5 if dc else 0.0)]
+        pm = np.zeros((rows + 2, cols + 2), dtype=bool)
+        pm[1:-1, 1:-1] = mid
+        sr, sc = (-1 if dr < 0 else 0), (-1 if dc < 0 else 0)
+        mid_here = pm[1 + sr: 1 + sr + rows, 1 + sc: 1 + sc + cols]
+        mask[:, :, k] = centre & end & mid_here
     return mask
 
 
@@ -143,4 +246,35 @@ def path_violation(grid: GridMap, path: Sequence[Cell], rules: MoveRules) -> str
         if not table[heading, k]:
             return f"step {i}: {a} -> {b} turns {45 * turn_steps(heading, k)} degrees, limit {rules.max_turn_deg}"
         heading = k
+    return leg_room_violation(path, rules)
+
+
+def leg_room_violation(path: Sequence[Cell], rules: MoveRules) -> str | None:
+    """Why a path's straight legs are too short for its turns, or it arrives at
+    the goal with a heading it may not, or None. A leg between two turns holds
+    the room of both; the first leg the start's room and its turn's, the last
+    its turn's and the goal's. A vehicle with no start room may turn on the
+    spot at the start (a copter after its vertical takeoff)."""
+    headings = [heading_of(a, b) for a, b in zip(path, path[1:])]
+    if not headings:
+        return None
+    if rules.goal_headings is not None and headings[-1] not in rules.goal_headings:
+        return f"arrives at the goal heading {HEADING_NAMES[headings[-1]]}, allowed " \
+               f"{' '.join(HEADING_NAMES[h] for h in sorted(rules.goal_headings))}"
+    prev_need = rules.start_room_cells
+    first_turn = 0 if rules.start_heading is None else turn_steps(rules.start_heading, headings[0])
+    if first_turn and rules.start_room_cells > 0:
+        return f"turns {45 * first_turn} degrees at the start {tuple(path[0])}, which needs a straight takeoff run"
+    start = 0
+    for i in range(1, len(headings) + 1):
+        if i < len(headings) and headings[i] == headings[start]:
+            continue
+        length = (i - start) * float(STEP_LENGTH[headings[start]])
+        turn = turn_steps(headings[start], headings[i]) if i < len(headings) else 0
+        need = prev_need + (rules.room(turn) if i < len(headings) else rules.goal_room_cells)
+        if length < need - 1e-9:
+            where = f"the turn at {tuple(path[i])}" if i < len(headings) else f"the goal {tuple(path[-1])}"
+            return f"the leg {tuple(path[start])} -> {tuple(path[i])} is {length:.2f} cells, {where} needs {need:.2f}"
+        prev_need = rules.room(turn)
+        start = i
     return None

@@ -1,0 +1,152 @@
+"""Vehicle kinematics: what a copter or a plane can fly, in metres and seconds.
+
+The numbers are the autopilots' own defaults, named after the parameter they
+stand for, so that a mission planned with them predicts what ArduPilot flies:
+
+Copter (ArduCopter): WPNAV_SPEED (cruise), WPNAV_ACCEL, WPNAV_RADIUS (the
+corner a copter cuts: it starts blending into the next leg that far before a
+waypoint).
+
+Plane (ArduPlane): AIRSPEED_CRUISE 22 m/s, ROLL_LIMIT_DEG 65, WP_RADIUS 50 m,
+WP_LOITER_RAD 80 m, NAVL1_PERIOD 15 s and NAVL1_DAMPING 0.75, TKOFF_ALT 50 m,
+TKOFF_DIST 200 m, LAND_FLARE_ALT 3 m and LAND_FLARE_SEC 2 s. How ArduPlane uses
+them (libraries/AP_L1_Control, ArduPlane/commands_logic.cpp, AP_Landing):
+
+- The L1 controller asks for a lateral acceleration K v^2 / L1 sin(Nu) with
+  K = 4 damping^2, L1 = damping period v / pi and |Nu| <= 90 deg, so the
+  tightest turn it commands has radius L1 / K = period v / (4 pi damping)
+  (35 m at 22 m/s, period 15); the bank limit gives v^2 / (g tan(bank))
+  (23 m at 65 deg). The turn radius is the larger of the two.
+- verify_nav_wp switches to the next waypoint within the acceptance distance
+  (the item's param2 when > 0, else min(WP_RADIUS, L1) scaled by the turn
+  angle up to 90 deg), or once past the line through the waypoint square to
+  the leg ("passed waypoint"). The builder sets param2 to where the predicted
+  turn begins, so the autopilot switches there.
+- NAV_TAKEOFF climbs along the runway at the item's minimum pitch (param1)
+  until TKOFF_ALT; then it flies straight at the next waypoint from where it is.
+- NAV_LAND descends on the slope from the previous waypoint's height to the
+  landing point, flares at LAND_FLARE_ALT (or LAND_FLARE_SEC of sink) and holds
+  its heading until it stops.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+GRAVITY_M_S2 = 9.80665
+
+
+@dataclass(frozen=True)
+class CopterKinematics:
+    """A multirotor: it can stop and turn anywhere; at a waypoint it cuts the
+    corner by starting into the next leg ``waypoint_radius_m`` before it."""
+
+    cruise_speed_m_s: float = 10.0
+    accel_m_s2: float = 2.5
+    waypoint_radius_m: float = 2.0
+
+    @property
+    def is_plane(self) -> bool:
+        return False
+
+    def turn_room_m(self, turn_deg: float) -> float:
+        """Straight leg the turn uses on each side of its waypoint (its tangent length)."""
+        return self.waypoint_radius_m if turn_deg > 1e-6 else 0.0
+
+    def arc_radius_m(self, turn_deg: float) -> float:
+        """The radius of the blend from leg to leg: tangent to both, ``waypoint_radius_m`` from the corner."""
+        half = math.radians(turn_deg) / 2.0
+        return self.waypoint_radius_m / math.tan(half) if half > 1e-9 else math.inf
+
+    @property
+    def takeoff_run_m(self) -> float:
+        return 0.0  # climbs straight up
+
+    def landing_approach_m(self, from_alt_m: float) -> float:
+        return 0.0  # descends straight down
+
+    @property
+    def rollout_m(self) -> float:
+        return 0.0
+
+
+@dataclass(frozen=True)
+class PlaneKinematics:
+    """A fixed-wing aircraft flown by ArduPlane (see the module docstring).
+
+    ``turn_radius_given_m`` replaces the radius computed from the speed, the
+    bank limit and the L1 period when it is set. ``glide_slope_deg`` and
+    ``rollout_m`` describe the airframe and the field, not ArduPlane
+    parameters: ArduPlane descends from the approach waypoint's height, so the
+    builder places that waypoint on this slope.
+    """
+
+    cruise_speed_m_s: float = 22.0
+    bank_limit_deg: float = 65.0
+    turn_radius_given_m: float | None = None
+    wp_radius_m: float = 50.0
+    loiter_radius_m: float = 80.0
+    l1_period_s: float = 15.0
+    l1_damping: float = 0.75
+    takeoff_pitch_deg: float = 15.0
+    takeoff_alt_m: float = 50.0
+    takeoff_dist_m: float = 200.0
+    glide_slope_deg: float = 5.0
+    landing_approach_given_m: float | None = None
+    flare_alt_m: float = 3.0
+    flare_sec_s: float = 2.0
+    rollout_m: float = 60.0
+
+    @property
+    def is_plane(self) -> bool:
+        return True
+
+    @property
+    def bank_radius_m(self) -> float:
+        return self.cruise_speed_m_s**2 / (GRAVITY_M_S2 * math.tan(math.radians(self.bank_limit_deg)))
+
+    @property
+    def l1_radius_m(self) -> float:
+        """The tightest turn the L1 controller commands (|Nu| = 90 deg): L1 / K."""
+        return self.l1_period_s * self.cruise_speed_m_s / (4.0 * math.pi * self.l1_damping)
+
+    @property
+    def l1_distance_m(self) -> float:
+        return self.l1_damping * self.l1_period_s * self.cruise_speed_m_s / math.pi
+
+    @property
+    def turn_radius_m(self) -> float:
+        if self.turn_radius_given_m is not None:
+            return self.turn_radius_given_m
+        return max(self.bank_radius_m, self.l1_radius_m)
+
+    def turn_room_m(self, turn_deg: float) -> float:
+        """Straight leg an arc of ``turn_radius_m`` through ``turn_deg`` needs on each side: R tan(theta / 2)."""
+        if turn_deg <= 1e-6:
+            return 0.0
+        if turn_deg >= 180.0 - 1e-6:
+            return math.inf
+        return self.turn_radius_m * math.tan(math.radians(turn_deg) / 2.0)
+
+    def arc_radius_m(self, turn_deg: float) -> float:
+        return self.turn_radius_m
+
+    def autopilot_switch_m(self, turn_deg: float) -> float:
+        """Where ArduPlane switches with param2 = 0: min(WP_RADIUS, L1) times min(turn, 90) / 90."""
+        return min(self.wp_radius_m, self.l1_distance_m) * min(abs(turn_deg), 90.0) / 90.0
+
+    @property
+    def takeoff_run_m(self) -> float:
+        """Ground run and climb along the runway to the takeoff altitude (TKOFF_DIST)."""
+        return self.takeoff_dist_m
+
+    def landing_approach_m(self, from_alt_m: float) -> float:
+        """The straight final approach: from the approach waypoint at ``from_alt_m``
+        down the glide slope to the landing point."""
+        if self.landing_approach_given_m is not None:
+            return self.landing_approach_given_m
+        return from_alt_m / math.tan(math.radians(self.glide_slope_deg))
+
+
+Kinematics = CopterKinematics | PlaneKinematics
