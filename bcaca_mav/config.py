@@ -10,7 +10,7 @@ Layout of a mission file (only map, start and goal are required)::
     start: [row, col]
     goal: [row, col]
     start_heading: E                   # optional: E NE N NW W SW S SE, or compass degrees
-    moves: {max_turn_deg: 90, corner_cutting: false}
+    moves: {max_turn_deg: 90, corner_cutting: false, any_angle: true}
     planner: {name: bcaca, ants: 30, rounds: 10, ...}
     geo: {origin: {lat_deg, lon_deg, alt_m}, origin_at: top-left, cell_size_m: 10, rotation_deg: 0}
     vehicle: {firmware: ardupilot, type: copter, takeoff_alt_m: 20, cruise_alt_m: 30, ...}
@@ -86,6 +86,8 @@ class MissionConfig:
     geo: GeoConfig | None
     vehicle: VehicleConfig
     rally: tuple[Cell, ...] = ()
+    # Straight legs over free space instead of the grid's staircases (bcaca_mav.mission.smooth).
+    any_angle: bool = True
 
 
 class _Node:
@@ -256,11 +258,12 @@ def _mission_from(root: _Node, base: Path, *, planner: str | None, seed: int | N
     if root.has("start_heading"):
         start_heading = heading_index(root.raw("start_heading"), f"{root.source}: start_heading")
     moves = root.child("moves")
-    max_turn, corner = 90, False
+    max_turn, corner, any_angle = 90, False, True
     if moves is not None:
         if moves.has("max_turn_deg"):
             max_turn = check_turn_limit(moves.raw("max_turn_deg"), f"{root.source}: moves.max_turn_deg")
         corner = moves.boolean("corner_cutting", False)
+        any_angle = moves.boolean("any_angle", True)
         moves.done()
     rules = MoveRules(max_turn_deg=max_turn, corner_cutting=corner, start_heading=start_heading)
     name, params, file_seed = _planner_from(root.child("planner"), root.source)
@@ -287,7 +290,7 @@ def _mission_from(root: _Node, base: Path, *, planner: str | None, seed: int | N
     root.done()
     return MissionConfig(source=root.source, grid=grid, start=start, goal=goal, rules=rules,
                          planner=name, params=params, seed=seed if seed is not None else file_seed,
-                         geo=geo, vehicle=vehicle, rally=rally)
+                         geo=geo, vehicle=vehicle, rally=rally, any_angle=any_angle)
 
 
 def flight_rules(rules: MoveRules, vehicle: VehicleConfig, cell_size_m: float, grid: GridMap,

@@ -1,7 +1,7 @@
 """The error hierarchy: one base, one child per kind of failure.
 
 The CLI maps them to exit codes: ConfigError and friends -> 2 (bad input),
-NoPathError -> 3, link and vehicle errors -> 4.
+NoPathError and UnflyableError -> 3, link and vehicle errors -> 4.
 """
 
 from __future__ import annotations
@@ -40,6 +40,14 @@ class FormatError(ConfigError):
 
 class NoPathError(BcacaMavError):
     """No path exists from start to goal under the move rules."""
+
+    exit_code = 3
+
+
+class UnflyableError(BcacaMavError):
+    """The vehicle cannot fly the mission: a leg too short for a turn, a takeoff or
+    landing that does not fit, or a predicted track closer to an obstacle than the
+    clearance margin. The message names the waypoint and what is missing."""
 
     exit_code = 3
 

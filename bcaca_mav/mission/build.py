@@ -44,19 +44,26 @@ flight home after RTL) is the autopilot's and is not turn-checked.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from bcaca_mav.config import GeoConfig, MissionConfig, VehicleConfig
-from bcaca_mav.errors import ConfigError, NoPathError, TurnLimitError
-from bcaca_mav.geo import FLAT_MAP_LIMIT_M, cell2geodetic, check_geo, leg_enu, map_extent_m
+from bcaca_mav.errors import ConfigError, NoPathError, TurnLimitError, UnflyableError
+from bcaca_mav.geo import FLAT_MAP_LIMIT_M, cell2enu, cell2geodetic, check_geo, leg_enu, map_extent_m
 from bcaca_mav.grid import Cell
 from bcaca_mav.mission.coords import NAV_POSITION_COMMANDS, deg_to_e7
 from bcaca_mav.mission.fence import fence_items
 from bcaca_mav.mission.items import Firmware, Mission, MissionItem
+from bcaca_mav.mission.obstacles import MapObstacles, cell_xy, xy_cell
+from bcaca_mav.mission.smooth import smooth_path
+from bcaca_mav.mission.track import PredictedTrack, check_track, predict_track
+from bcaca_mav.planning.moves import DIRECTIONS
 from bcaca_mav.planning.result import PlanResult
+from bcaca_mav.vehicle import PlaneKinematics
 
 log = logging.getLogger(__name__)
 
@@ -144,30 +151,52 @@ def check_turns(lat_deg, lon_deg, max_turn_deg: float, names: Sequence[str] | No
 
 
 def mission_items(x_e7: Sequence[int], y_e7: Sequence[int], vehicle: VehicleConfig, *,
-                  home_alt_m: float, yaw_deg: Sequence[float]) -> tuple[MissionItem, ...]:
+                  home_alt_m: float, yaw_deg: Sequence[float], acceptance_m: Sequence[float] | None = None,
+                  approach_e7: tuple[int, int] | None = None,
+                  runway_bearing_deg: float = 0.0) -> tuple[MissionItem, ...]:
     """The items for a waypoint polyline given as ints (degrees * 1e7): point 0
     is the start (home and takeoff), points 1.. the NAV_WAYPOINTs; ``yaw_deg``
-    one per point (the first is unused)."""
+    one per point (the first is unused). ``acceptance_m`` (one per point) replaces
+    ``vehicle.acceptance_radius_m`` in the waypoints' param2. A plane landing
+    (``approach_e7``, the approach waypoint) ends in DO_LAND_START, the approach
+    waypoint and NAV_LAND instead of a waypoint at the goal."""
     firmware = Firmware(vehicle.firmware)
     plane = vehicle.vehicle_type == "plane"
+    kinematics = vehicle.kinematics
     start_x, start_y = int(x_e7[0]), int(y_e7[0])
     items: list[MissionItem] = []
     if firmware is Firmware.ARDUPILOT:
         items.append(MissionItem(command=mavlink.MAV_CMD_NAV_WAYPOINT, frame=mavlink.MAV_FRAME_GLOBAL,
                                  x=start_x, y=start_y, z=float(home_alt_m)))
-    items.append(MissionItem(command=mavlink.MAV_CMD_NAV_TAKEOFF, frame=FRAME_REL,
-                             param1=15.0 if plane else 0.0,
+    pitch = float(kinematics.takeoff_pitch_deg) if isinstance(kinematics, PlaneKinematics) else (15.0 if plane else 0.0)
+    items.append(MissionItem(command=mavlink.MAV_CMD_NAV_TAKEOFF, frame=FRAME_REL, param1=pitch,
+                             param4=float(runway_bearing_deg) if plane else 0.0,
                              x=start_x, y=start_y, z=float(vehicle.takeoff_alt_m)))
     if vehicle.cruise_speed_m_s is not None:
         items.append(MissionItem(command=mavlink.MAV_CMD_DO_CHANGE_SPEED, frame=FRAME_MISSION,
                                  param1=0.0 if plane else 1.0, param2=float(vehicle.cruise_speed_m_s),
                                  param3=-1.0))
-    for x, y, yaw in zip(x_e7[1:], y_e7[1:], yaw_deg[1:]):
+    landing = approach_e7 is not None
+    last = len(x_e7) - 1
+    for i, (x, y, yaw) in enumerate(zip(x_e7[1:], y_e7[1:], yaw_deg[1:]), start=1):
+        if landing and i == last:
+            break  # the goal is the landing point
+        radius = float(vehicle.acceptance_radius_m) if acceptance_m is None else float(acceptance_m[i])
         items.append(MissionItem(command=mavlink.MAV_CMD_NAV_WAYPOINT, frame=FRAME_REL,
-                                 param2=float(vehicle.acceptance_radius_m), param4=float(yaw),
+                                 param2=radius, param4=float(yaw),
                                  x=int(x), y=int(y), z=float(vehicle.cruise_alt_m)))
     end_x, end_y = int(x_e7[-1]), int(y_e7[-1])
-    if vehicle.end_action == "RTL":
+    if landing:
+        assert approach_e7 is not None
+        # ArduPlane's landing sequence: DO_LAND_START marks it (RTL with RTL_AUTOLAND
+        # jumps here); the descent runs on the slope from the approach waypoint's
+        # height to NAV_LAND, along the final leg.
+        items.append(MissionItem(command=mavlink.MAV_CMD_DO_LAND_START, frame=FRAME_REL, x=end_x, y=end_y))
+        items.append(MissionItem(command=mavlink.MAV_CMD_NAV_WAYPOINT, frame=FRAME_REL, param4=float(yaw_deg[-1]),
+                                 x=int(approach_e7[0]), y=int(approach_e7[1]), z=float(vehicle.cruise_alt_m)))
+        items.append(MissionItem(command=mavlink.MAV_CMD_NAV_LAND, frame=FRAME_REL, param4=float(yaw_deg[-1]),
+                                 x=end_x, y=end_y, z=0.0))
+    elif vehicle.end_action == "RTL":
         items.append(MissionItem(command=mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, frame=FRAME_MISSION))
     elif vehicle.end_action == "LAND":
         items.append(MissionItem(command=mavlink.MAV_CMD_NAV_LAND, frame=FRAME_REL,
@@ -191,12 +220,100 @@ def rally_items(cells: Sequence[Cell], geo: GeoConfig, shape: tuple[int, int],
                              x=int(xi), y=int(yi), z=float(alt_m)) for xi, yi in zip(x, y))
 
 
+@dataclass(frozen=True)
+class FlightPlan:
+    """The legs a mission flies and the track predicted along them.
+
+    cells: the start, the waypoints and the goal (cell centres; after smoothing
+    when the smoothed legs pass the checks). track: the predicted track in map
+    metres (bcaca_mav.mission.track). smoothed: whether the any-angle legs were
+    kept. names: how messages call each point."""
+
+    cells: tuple[Cell, ...]
+    track: PredictedTrack
+    smoothed: bool
+    names: tuple[str, ...]
+    grid_waypoints: int
+
+
+def _point_names(cells: Sequence[Cell], vehicle: VehicleConfig) -> list[str]:
+    home_offset = 1 if vehicle.firmware == Firmware.ARDUPILOT.value else 0
+    first_wp_seq = home_offset + 1 + (vehicle.cruise_speed_m_s is not None)
+    plane_landing = vehicle.vehicle_type == "plane" and vehicle.end_action == "LAND"
+    names = ["the start (takeoff) " + str(cells[0])]
+    for k, cell in enumerate(cells[1:], start=1):
+        if plane_landing and k == len(cells) - 1:
+            names.append(f"the landing point (mission item {first_wp_seq + k + 1}, cell {cell})")
+        else:
+            names.append(f"waypoint {k} (mission item {first_wp_seq + k - 1}, cell {cell})")
+    return names
+
+
+def _unflyable_hint(config: MissionConfig) -> str:
+    assert config.geo is not None
+    k = config.vehicle.kinematics
+    cell = config.geo.cell_size_m
+    if isinstance(k, PlaneKinematics):
+        return (f"cell_size_m {cell:g} is too small for a plane at {k.cruise_speed_m_s:g} m/s "
+                f"(turn radius {k.turn_radius_m:.0f} m)")
+    return f"vehicle.waypoint_radius_m {k.waypoint_radius_m:g} is too large for legs of cell_size_m {cell:g}"
+
+
+def runway_direction(config: MissionConfig) -> tuple[float, float] | None:
+    """The start heading in map metres (x = col, y = row), or None (the first leg's direction)."""
+    h = config.rules.start_heading
+    if h is None:
+        return None
+    dr, dc = DIRECTIONS[h]
+    return float(dc), float(dr)
+
+
+def predict_cells(config: MissionConfig, cells: Sequence[Cell], obstacles: MapObstacles) -> PredictedTrack:
+    """The predicted track along waypoint cells, checked: the turn limit, the room
+    of every turn, the takeoff and landing, and the clearance margin.
+    TurnLimitError or UnflyableError otherwise."""
+    geo, vehicle = config.geo, config.vehicle
+    assert geo is not None
+    names = _point_names(cells, vehicle)
+    rows, cols = np.asarray(cells, dtype=np.int64).T
+    lat, lon = cell2geodetic(rows, cols, geo, config.grid.shape)
+    # The map lies at the origin's altitude; that is where its angles are exact.
+    check_turns(lat, lon, vehicle.max_turn_deg, names, alt_m=geo.origin_alt_m)
+    track = predict_track(cell_xy(cells, geo.cell_size_m), vehicle.kinematics, end_action=vehicle.end_action,
+                          cruise_alt_m=vehicle.cruise_alt_m, runway_dir_xy=runway_direction(config), names=names,
+                          hint=_unflyable_hint(config))
+    check_track(track, obstacles, names)
+    return track
+
+
+def flight_plan(config: MissionConfig, result: PlanResult) -> FlightPlan:
+    """The legs to fly for a planned path: the any-angle (smoothed) legs when they
+    pass every check, else the planned grid waypoints; the error of the planned
+    waypoints when neither passes."""
+    geo, vehicle = config.geo, config.vehicle
+    assert geo is not None
+    obstacles = MapObstacles.from_grid(config.grid, geo.cell_size_m, vehicle.clearance_margin_m)
+    grid_cells = waypoints_from_path(result.path)
+    smoothed = smooth_path(result.path, obstacles) if config.any_angle else grid_cells
+    if smoothed != grid_cells:
+        try:
+            track = predict_cells(config, smoothed, obstacles)
+            return FlightPlan(cells=smoothed, track=track, smoothed=True,
+                              names=tuple(_point_names(smoothed, vehicle)), grid_waypoints=len(grid_cells) - 1)
+        except (UnflyableError, TurnLimitError) as e:
+            log.info("%s: the any-angle legs do not pass (%s); keeping the grid waypoints", config.source, e)
+    track = predict_cells(config, grid_cells, obstacles)
+    return FlightPlan(cells=grid_cells, track=track, smoothed=False,
+                      names=tuple(_point_names(grid_cells, vehicle)), grid_waypoints=len(grid_cells) - 1)
+
+
 def build_mission(config: MissionConfig, result: PlanResult, *, fence: bool = False) -> Mission:
     """The mission for a planned path (see the module docstring); with ``fence``
     also the geofence (map boundary included, obstacles excluded). Rally points
     come from ``config.rally``. Raises ConfigError without a geo section,
     NoPathError for an unsuccessful result, TurnLimitError for a turn above the
-    vehicle's limit."""
+    vehicle's limit, UnflyableError for a mission whose predicted track does
+    not fit the map (bcaca_mav.mission.track)."""
     geo = config.geo
     if geo is None:
         raise ConfigError(f"{config.source}: geo is missing; a mission needs "
@@ -209,24 +326,39 @@ def build_mission(config: MissionConfig, result: PlanResult, *, fence: bool = Fa
     if not result.success or not result.path:
         raise NoPathError(f"{config.source}: the {result.planner} planner found no path; nothing to build")
     vehicle = config.vehicle
-    cells = waypoints_from_path(result.path)
+    try:
+        plan = flight_plan(config, result)
+    except (UnflyableError, TurnLimitError) as e:
+        raise type(e)(f"{config.source}: {e}") from None
+    cells = plan.cells
     rows, cols = np.asarray(cells, dtype=np.int64).T
     lat, lon = cell2geodetic(rows, cols, geo, grid.shape)
     x, y = deg_to_e7(lat, lon)
-    home_offset = 1 if vehicle.firmware == Firmware.ARDUPILOT.value else 0
-    first_wp_seq = home_offset + 1 + (vehicle.cruise_speed_m_s is not None)
-    names = ["the start (takeoff) " + str(cells[0])] + [
-        f"waypoint {k} (mission item {first_wp_seq + k - 1}, cell {cell})"
-        for k, cell in enumerate(cells[1:], start=1)]
-    # The map lies at the origin's altitude; that is where its angles are exact.
-    check_turns(lat, lon, vehicle.max_turn_deg, names, alt_m=geo.origin_alt_m)
     yaw = np.concatenate(([0.0], np.round(leg_bearings_deg(x / 1e7, y / 1e7, geo.origin_alt_m)) % 360.0))
-    items = mission_items(x, y, vehicle, home_alt_m=geo.origin_alt_m, yaw_deg=yaw)
+    acceptance = None
+    approach = None
+    runway = 0.0
+    if vehicle.vehicle_type == "plane":
+        # ArduPlane switches within param2 metres (a byte) when it is set: where the turn begins.
+        acceptance = [min(255.0, float(math.ceil(v - 1e-6))) if v > 0 else 0.0 for v in plan.track.switch_m]
+        if plan.track.approach_xy is not None:
+            ar, ac = xy_cell(np.asarray(plan.track.approach_xy), geo.cell_size_m)[0]
+            alat, alon = cell2geodetic(ar, ac, geo, grid.shape)
+            ax, ay = deg_to_e7(alat, alon)
+            approach = (int(ax), int(ay))
+        runway_xy = runway_direction(config)
+        if runway_xy is None:
+            runway = float(yaw[1]) if len(yaw) > 1 else 0.0
+        else:
+            e, n = cell2enu(np.array([0.0, runway_xy[1]]), np.array([0.0, runway_xy[0]]), geo, grid.shape)
+            runway = float(round(math.degrees(math.atan2(e[1] - e[0], n[1] - n[0]))) % 360.0)
+    items = mission_items(x, y, vehicle, home_alt_m=geo.origin_alt_m, yaw_deg=yaw, acceptance_m=acceptance,
+                          approach_e7=approach, runway_bearing_deg=runway)
     fence_part = fence_items(grid, geo) if fence else ()
     rally = rally_items(config.rally, geo, grid.shape, vehicle.cruise_alt_m)
     home = (int(x[0]) / 1e7, int(y[0]) / 1e7, float(geo.origin_alt_m))
-    log.info("%s: %d path cells -> %d waypoints, %d mission items", config.source,
-             len(result.path), len(cells) - 1, len(items))
+    log.info("%s: %d path cells -> %d waypoints (%d on the grid), %d mission items", config.source,
+             len(result.path), len(cells) - 1, plan.grid_waypoints, len(items))
     return Mission(items=items, fence=fence_part, rally=rally, firmware=Firmware(vehicle.firmware),
                    home=home)
 

@@ -22,12 +22,12 @@ CANBERRA = GeoConfig(origin_lat_deg=-35.363261, origin_lon_deg=149.165230, origi
 
 def config_for(grid: GridMap, start, goal, *, rules: MoveRules | None = None,
                geo: GeoConfig | None = CANBERRA, vehicle: VehicleConfig | None = None,
-               rally=()) -> MissionConfig:
+               rally=(), any_angle: bool = True) -> MissionConfig:
     rules = rules or MoveRules()
     vehicle = vehicle or VehicleConfig(max_turn_deg=float(rules.max_turn_deg))
     return MissionConfig(source="test.yaml", grid=grid, start=tuple(start), goal=tuple(goal), rules=rules,
                          planner="exact", params=ExactParams(), seed=None, geo=geo, vehicle=vehicle,
-                         rally=tuple(rally))
+                         rally=tuple(rally), any_angle=any_angle)
 
 
 def rows_config(rows: list[str], start, goal, **kw) -> MissionConfig:

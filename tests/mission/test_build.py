@@ -27,6 +27,7 @@ from bcaca_mav.mission.items import Firmware, MissionItem
 from bcaca_mav.planning.exact import plan_exact
 from bcaca_mav.planning.moves import MoveRules
 from bcaca_mav.planning.result import PlanResult
+from bcaca_mav.vehicle import CopterKinematics, PlaneKinematics
 
 from .support import CANBERRA, config_for, geos, grids, rows_config
 
@@ -58,7 +59,7 @@ def test_turn_angles_on_geodetic_legs():
 
 
 def test_items_for_ardupilot_copter():
-    config = rows_config(["....", "....", "...."], (0, 0), (2, 3))
+    config = rows_config(["....", "....", "...."], (0, 0), (2, 3), any_angle=False)
     mission = build_mission(config, result_of([(0, 0), (0, 1), (1, 2), (2, 3)]))
     commands = [it.command for it in mission.items]
     assert commands == [NAV_WP, TAKEOFF, SPEED, NAV_WP, NAV_WP, RTL]
@@ -92,15 +93,17 @@ def test_end_actions_at_the_goal(end_action, command, alt):
 
 
 def test_plane_without_speed():
-    config = rows_config(["...."], (0, 0), (0, 3),
-                         vehicle=VehicleConfig(vehicle_type="plane", cruise_speed_m_s=None))
+    # 100 m cells: room for ArduPlane's 200 m takeoff run.
+    config = rows_config(["...."], (0, 0), (0, 3), geo=replace(CANBERRA, cell_size_m=100.0),
+                         vehicle=VehicleConfig(vehicle_type="plane", cruise_speed_m_s=None, kinematics=PlaneKinematics()))
     mission = build_mission(config, result_of([(0, 0), (0, 1), (0, 2), (0, 3)]))
     assert [it.command for it in mission.items] == [NAV_WP, TAKEOFF, NAV_WP, RTL]
     assert mission.items[1].param1 == 15.0  # a plane's takeoff pitch
 
 
 def test_a_turn_sharper_than_the_vehicle_allows_names_the_waypoint():
-    config = rows_config(["....", "....", "...."], (0, 0), (2, 2), vehicle=VehicleConfig(max_turn_deg=45.0))
+    config = rows_config(["....", "....", "...."], (0, 0), (2, 2), vehicle=VehicleConfig(max_turn_deg=45.0),
+                         any_angle=False)
     with pytest.raises(TurnLimitError, match=r"waypoint 1 \(mission item 3, cell \(0, 2\)\) turns 90\.0 "
                                              r"degrees, more than the vehicle's limit of 45"):
         build_mission(config, result_of([(0, 0), (0, 1), (0, 2), (1, 2), (2, 2)]))
@@ -153,9 +156,12 @@ def planned(draw):
         result = plan_exact(grid, start, goal, rules)
     except NoPathError:
         assume(False)
+    # A point vehicle (no corner cut, no margin): these properties are about the
+    # conversion to items; flyability has its own tests.
     vehicle = VehicleConfig(max_turn_deg=float(rules.max_turn_deg),
                             end_action=draw(st.sampled_from(["RTL", "LAND", "LOITER"])),
-                            cruise_speed_m_s=draw(st.sampled_from([None, 7.5])))
+                            cruise_speed_m_s=draw(st.sampled_from([None, 7.5])),
+                            clearance_margin_m=0.0, kinematics=CopterKinematics(waypoint_radius_m=0.0))
     config = config_for(grid, start, goal, rules=rules, geo=draw(geos()), vehicle=vehicle)
     return config, result
 

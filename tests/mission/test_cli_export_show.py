@@ -68,7 +68,7 @@ def test_show_prints_items_legs_turns_length_and_time(capsys):
         code, out, err = run(capsys, "show", str(GOLDEN / name))
         assert (code, err) == (0, "")
         lines = out.splitlines()
-        assert lines[0].startswith(f"{GOLDEN / name}: ArduPilot mission, 9 items (item 0 is home); "
+        assert lines[0].startswith(f"{GOLDEN / name}: ArduPilot mission, 7 items (item 0 is home); "
                                    "fence: 4 polygons (20 items); rally points: 1")
         assert "legs:" in lines and any(line.startswith("turns: ") for line in lines)
         assert lines[-2].startswith("total length: ") and lines[-1].startswith("estimated flight time: ")

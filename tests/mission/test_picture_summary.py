@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import sys
+from dataclasses import replace
 
 import pytest
 
@@ -49,7 +50,7 @@ def test_without_matplotlib_the_error_says_how_to_get_it(tmp_path, monkeypatch):
 
 def test_summary_of_a_plan_file(tmp_path):
     config, result = bundled("paper_concave", end_action="RTL")
-    mission = build_mission(config, result, fence=True)
+    mission = build_mission(replace(config, any_angle=False), result, fence=True)  # legs along the grid path
     write_plan(mission, tmp_path / "m.plan")
     summary = summarize(read_mission_file(tmp_path / "m.plan"))
     # Legs: takeoff point -> each waypoint, then home after RTL; 10 m cells.
