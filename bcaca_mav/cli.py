@@ -263,6 +263,12 @@ def cmd_fly(args: argparse.Namespace) -> int:
     else:
         cells = " ".join(f"{r},{c}" for r, c in report.obstacle_cells_entered[:10])
         print(f"the flown track entered {len(report.obstacle_cells_entered)} obstacle or off-map cells: {cells}")
+    if report.comparison is not None:
+        cmp = report.comparison
+        print(f"flown against predicted: at most {cmp.max_deviation_m:.1f} m off the predicted track; "
+              f"closest approach to an obstacle or the map's edge {cmp.closest_approach_m:.1f} m "
+              f"(margin {config.vehicle.clearance_margin_m:g} m); flown {cmp.flown_length_m:.0f} m, "
+              f"predicted {cmp.predicted_length_m:.0f} m")
     if report.fence_breaches:
         print(f"the simulator reported {report.fence_breaches} fence breaches")
     ok = flight.mission_completed and flight.landed and report.stayed_clear and not flight.timed_out

@@ -17,6 +17,7 @@ Layout of a mission file (only map, start and goal are required)::
       # kinematics (bcaca_mav/vehicle.py): clearance_margin_m; copter: accel_m_s2,
       # waypoint_radius_m; plane: bank_limit_deg or turn_radius_m, wp_radius_m,
       # loiter_radius_m, l1_period_s, l1_damping, takeoff_pitch_deg, takeoff_dist_m,
+      # takeoff_ground_m, climb_rate_m_s,
       # glide_slope_deg or landing_approach_m, flare_alt_m, flare_sec_s, rollout_m
     rally: [[row, col], ...]
 """
@@ -470,7 +471,8 @@ def _geo_from(node: _Node) -> GeoConfig:
 
 _COPTER_KEYS = ("accel_m_s2", "waypoint_radius_m")
 _PLANE_KEYS = ("bank_limit_deg", "turn_radius_m", "wp_radius_m", "loiter_radius_m", "l1_period_s", "l1_damping",
-               "takeoff_pitch_deg", "takeoff_dist_m", "glide_slope_deg", "landing_approach_m", "flare_alt_m",
+               "takeoff_pitch_deg", "takeoff_dist_m", "takeoff_ground_m", "climb_rate_m_s", "glide_slope_deg",
+               "landing_approach_m", "flare_alt_m",
                "flare_sec_s", "rollout_m")
 
 
@@ -537,6 +539,8 @@ def _plane_from(node: _Node, speed: float | None, takeoff_alt_m: float) -> Plane
         takeoff_pitch_deg=node.number("takeoff_pitch_deg", d.takeoff_pitch_deg, lo=0.0, hi=45.0, lo_open=True),
         takeoff_alt_m=takeoff_alt_m,
         takeoff_dist_m=node.number("takeoff_dist_m", d.takeoff_dist_m, lo=0.0, hi=100000.0),
+        takeoff_ground_m=node.number("takeoff_ground_m", d.takeoff_ground_m, lo=0.0, hi=100000.0),
+        climb_rate_m_s=node.number("climb_rate_m_s", d.climb_rate_m_s, lo=0.0, hi=100.0, lo_open=True),
         glide_slope_deg=node.number("glide_slope_deg", d.glide_slope_deg, lo=0.0, hi=45.0, lo_open=True),
         landing_approach_given_m=approach,
         flare_alt_m=node.number("flare_alt_m", d.flare_alt_m, lo=0.0, hi=100.0),

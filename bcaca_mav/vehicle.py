@@ -9,7 +9,7 @@ waypoint).
 
 Plane (ArduPlane): AIRSPEED_CRUISE 22 m/s, ROLL_LIMIT_DEG 65, WP_RADIUS 50 m,
 WP_LOITER_RAD 80 m, NAVL1_PERIOD 15 s and NAVL1_DAMPING 0.75, TKOFF_ALT 50 m,
-TKOFF_DIST 200 m, LAND_FLARE_ALT 3 m and LAND_FLARE_SEC 2 s. How ArduPlane uses
+TKOFF_DIST 200 m, TECS_CLMB_MAX 5 m/s, LAND_FLARE_ALT 3 m and LAND_FLARE_SEC 2 s. How ArduPlane uses
 them (libraries/AP_L1_Control, ArduPlane/commands_logic.cpp, AP_Landing):
 
 - The L1 controller asks for a lateral acceleration K v^2 / L1 sin(Nu) with
@@ -76,9 +76,9 @@ class PlaneKinematics:
     """A fixed-wing aircraft flown by ArduPlane (see the module docstring).
 
     ``turn_radius_given_m`` replaces the radius computed from the speed, the
-    bank limit and the L1 period when it is set. ``glide_slope_deg`` and
-    ``rollout_m`` describe the airframe and the field, not ArduPlane
-    parameters: ArduPlane descends from the approach waypoint's height, so the
+    bank limit and the L1 period when it is set. ``glide_slope_deg``,
+    ``takeoff_ground_m`` (the ground roll) and ``rollout_m`` describe the
+    airframe and the field, not ArduPlane parameters: ArduPlane descends from the approach waypoint's height, so the
     builder places that waypoint on this slope.
     """
 
@@ -92,6 +92,8 @@ class PlaneKinematics:
     takeoff_pitch_deg: float = 15.0
     takeoff_alt_m: float = 50.0
     takeoff_dist_m: float = 200.0
+    takeoff_ground_m: float = 40.0
+    climb_rate_m_s: float = 5.0
     glide_slope_deg: float = 5.0
     landing_approach_given_m: float | None = None
     flare_alt_m: float = 3.0
@@ -138,8 +140,12 @@ class PlaneKinematics:
 
     @property
     def takeoff_run_m(self) -> float:
-        """Ground run and climb along the runway to the takeoff altitude (TKOFF_DIST)."""
-        return self.takeoff_dist_m
+        """How far along the runway the takeoff goes before the plane turns: the
+        ground roll, then the climb to the takeoff altitude at the takeoff pitch or
+        the climb rate limit (TECS_CLMB_MAX), whichever is shallower; at least
+        TKOFF_DIST (where ArduPlane's TAKEOFF mode levels off)."""
+        gradient = min(math.tan(math.radians(self.takeoff_pitch_deg)), self.climb_rate_m_s / self.cruise_speed_m_s)
+        return max(self.takeoff_dist_m, self.takeoff_ground_m + self.takeoff_alt_m / gradient)
 
     def landing_approach_m(self, from_alt_m: float) -> float:
         """The straight final approach: from the approach waypoint at ``from_alt_m``

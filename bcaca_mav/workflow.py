@@ -17,14 +17,16 @@ from bcaca_mav.config import MissionConfig, load_mission
 from bcaca_mav.errors import ConfigError, NoPathError
 from bcaca_mav.geo import cell2geodetic, geodetic2cell
 from bcaca_mav.link.bridge import Bridge, FlightEvent, FlightReport, TransferProgress, UploadReport
-from bcaca_mav.mission.build import build_mission
+from bcaca_mav.mission.build import build_mission, flight_plan
 from bcaca_mav.mission.formats.geojson import write_geojson
 from bcaca_mav.mission.formats.plan import write_plan
 from bcaca_mav.mission.formats.wpl import write_wpl
 from bcaca_mav.mission.geometry import map_geometry
 from bcaca_mav.mission.items import Firmware, Mission
+from bcaca_mav.mission.obstacles import MapObstacles, cell_xy, xy_cell
 from bcaca_mav.mission.picture import draw_plan
 from bcaca_mav.mission.summary import read_mission_file
+from bcaca_mav.mission.track import TrackComparison, compare_tracks
 from bcaca_mav.planning import plan
 from bcaca_mav.planning.result import PlanResult
 
@@ -67,8 +69,12 @@ def export_mission(config: MissionConfig, fmt: str, out: str | Path, *, fence: b
         require_path(result, config)
     out = Path(out)
     if fmt == "png":
-        mission = build_mission(config, result, fence=fence) if config.geo is not None else None
-        return draw_plan(out, config.grid, result, mission, start=config.start, goal=config.goal)
+        if config.geo is None:
+            return draw_plan(out, config.grid, result, None, start=config.start, goal=config.goal)
+        mission = build_mission(config, result, fence=fence)
+        legs = flight_plan(config, result)
+        return draw_plan(out, config.grid, result, mission, start=config.start, goal=config.goal,
+                         waypoints=legs.cells, track_cells=xy_cell(legs.track.points_xy, config.geo.cell_size_m))
     mission = build_mission(config, result, fence=fence)
     if fmt == "plan":
         return write_plan(mission, out, vehicle_type=config.vehicle.vehicle_type)
@@ -129,6 +135,7 @@ class FlyReport:
     waypoints_total: int
     obstacle_cells_entered: tuple[tuple[int, int], ...]
     fence_breaches: int | None  # from the bundled simulator; None on another vehicle
+    comparison: TrackComparison | None = None  # the flown track against the predicted one
 
     @property
     def stayed_clear(self) -> bool:
@@ -158,6 +165,7 @@ def fly(config: MissionConfig, *, connect_url: str | None = None, fence: bool = 
         sim = Simulator(SimulatorConfig(
             listen="udpin:127.0.0.1:0", firmware=config.vehicle.firmware,
             vehicle_type=config.vehicle.vehicle_type, home=home, speedup=speedup,
+            home_heading_deg=runway_heading_deg(mission),
             # Telemetry keeps its simulated-time rate (GLOBAL_POSITION_INT at 4 Hz)
             # at any speed-up: the flown track is checked against the obstacles.
             telemetry_max_hz=min(1000.0, max(10.0, 4.0 * speedup)),
@@ -176,11 +184,37 @@ def fly(config: MissionConfig, *, connect_url: str | None = None, fence: bool = 
         if sim is not None:
             sim.stop()
     entered = obstacle_cells_on_track(config, flight.track)
+    comparison = compare_with_prediction(config, result, flight.track)
     waypoints = sum(1 for item in mission.items if item.command == mavlink.MAV_CMD_NAV_WAYPOINT)
     if mission.firmware is Firmware.ARDUPILOT and mission.items:
         waypoints -= int(mission.items[0].command == mavlink.MAV_CMD_NAV_WAYPOINT)  # home
     return FlyReport(result=result, mission=mission, upload=upload, flight=flight,
-                     waypoints_total=waypoints, obstacle_cells_entered=entered, fence_breaches=breaches)
+                     waypoints_total=waypoints, obstacle_cells_entered=entered, fence_breaches=breaches,
+                     comparison=comparison)
+
+
+def runway_heading_deg(mission: Mission) -> float:
+    """Which way a plane must face at home: its NAV_TAKEOFF's param4 (the runway
+    heading the builder writes), 0 for other missions."""
+    for item in mission.items:
+        if item.command == mavlink.MAV_CMD_NAV_TAKEOFF:
+            return float(item.param4) % 360.0
+    return 0.0
+
+
+def compare_with_prediction(config: MissionConfig, result: PlanResult,
+                            track: Sequence[tuple[float, float, float]]) -> TrackComparison | None:
+    """The flown track (lat, lon, alt samples) against the track predicted for the
+    mission: how far it strayed and how close it came to obstacles."""
+    if config.geo is None or len(track) == 0 or not result.path:
+        return None
+    lat = np.array([p[0] for p in track])
+    lon = np.array([p[1] for p in track])
+    rows, cols = geodetic2cell(lat, lon, config.geo, config.grid.shape, fractional=True)
+    flown = cell_xy(np.column_stack([rows, cols]), config.geo.cell_size_m)
+    predicted = flight_plan(config, result).track
+    obstacles = MapObstacles.from_grid(config.grid, config.geo.cell_size_m, config.vehicle.clearance_margin_m)
+    return compare_tracks(flown, predicted, obstacles)
 
 
 def _start_home(config: MissionConfig) -> tuple[float, float, float]:

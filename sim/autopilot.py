@@ -225,6 +225,7 @@ class AutopilotConfig:
     vehicle_type: VehicleType = VehicleType.COPTER
     firmware: Firmware = Firmware.ARDUPILOT
     home: tuple[float, float, float] = (-35.363262, 149.165237, 584.0)  # lat, lon deg, alt m
+    home_heading_deg: float = 0.0  # which way the vehicle faces at home (a plane's runway)
     max_items: int = 650
     # Seconds of simulated time before GPS has a 3D fix (arming is refused until then).
     gps_fix_after_s: float = 0.0
@@ -284,6 +285,7 @@ class Autopilot:
         lat, lon, alt = config.home
         self.frame = LocalFrame(lat, lon, alt)
         self.vehicle = Vehicle(self.vehicle_type, self.frame, limits)
+        self.vehicle.heading_rad = math.radians(config.home_heading_deg)
         self.missions = MissionServer(self.firmware, config.max_items, self._home_item, config.timeouts)
         self._modes = MODE_TABLES[(self.firmware, self.vehicle_type)]
         self.mode = self._mode_named(_INITIAL_MODE[(self.firmware, self.vehicle_type)])

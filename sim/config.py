@@ -23,6 +23,9 @@ class SimulatorConfig:
     vehicle_type: VehicleType | str = VehicleType.COPTER
     firmware: Firmware | str = Firmware.ARDUPILOT
     home: tuple[float, float, float] = DEFAULT_HOME
+    # Which way the vehicle faces at home (compass degrees): a plane's runway, as
+    # the heading in ArduPilot SITL's --home.
+    home_heading_deg: float = 0.0
     speedup: float = 1.0
     max_items: int = 650
     signing_key: bytes | None = None
@@ -74,6 +77,8 @@ class SimulatorConfig:
             raise ValueError(f"-180 <= home longitude <= 180, got {lon}")
         if not -1000.0 <= alt <= 10000.0:
             raise ValueError(f"-1000 <= home altitude <= 10000 m, got {alt}")
+        if not (math.isfinite(self.home_heading_deg) and 0.0 <= self.home_heading_deg < 360.0):
+            raise ValueError(f"0 <= home_heading_deg < 360, got {self.home_heading_deg}")
         if not (math.isfinite(self.speedup) and 0.01 <= self.speedup <= 10000.0):
             raise ValueError(f"0.01 <= speedup <= 10000, got {self.speedup}")
         if not 1 <= self.max_items <= 65535:

@@ -94,6 +94,7 @@ class SimulatorCore:
                     vehicle_type=config.vehicle_type,
                     firmware=config.firmware,
                     home=(lat, lon, alt0),
+                    home_heading_deg=config.home_heading_deg,
                     max_items=config.max_items,
                     gps_fix_after_s=config.gps_fix_after_s,
                     max_stream_rate_hz=config.telemetry_max_hz,

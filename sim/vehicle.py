@@ -82,6 +82,14 @@ class VehicleLimits:
     loiter_radius_m: float
     takeoff_alt_m: float
     rtl_alt_m: float
+    # ArduPlane navigation (AP_L1_Control, verify_nav_wp, AP_Landing); unused by copters.
+    bank_limit_deg: float = 65.0  # ROLL_LIMIT_DEG
+    l1_period_s: float = 15.0  # NAVL1_PERIOD
+    l1_damping: float = 0.75  # NAVL1_DAMPING
+    takeoff_pitch_deg: float = 15.0  # NAV_TAKEOFF param1 when the item gives none
+    flare_alt_m: float = 3.0  # LAND_FLARE_ALT
+    flare_sec_s: float = 2.0  # LAND_FLARE_SEC
+    flare_sink_m_s: float = 0.5  # TECS_LAND_SINK: the sink rate held after the flare
 
     @classmethod
     def copter(cls) -> VehicleLimits:
@@ -105,20 +113,24 @@ class VehicleLimits:
 
     @classmethod
     def plane(cls) -> VehicleLimits:
+        # ArduPlane's defaults: AIRSPEED_CRUISE 22 m/s, AIRSPEED_MIN 9, AIRSPEED_MAX 22
+        # (30 here, for DO_CHANGE_SPEED), ROLL_LIMIT_DEG 65 (the radius below is
+        # v^2 / (g tan 65 deg) at cruise), TECS_CLMB_MAX 5 m/s, TECS_SINK_MAX 5 m/s,
+        # WP_RADIUS 50 m, WP_LOITER_RAD 80 m, TKOFF_ALT 50 m, RTL_ALTITUDE 100 m.
         return cls(
-            cruise_speed_m_s=16.0,
-            min_speed_m_s=10.0,
+            cruise_speed_m_s=22.0,
+            min_speed_m_s=9.0,
             max_speed_m_s=30.0,
             accel_m_s2=2.0,
             yaw_rate_deg_s=0.0,
-            min_turn_radius_m=40.0,
-            climb_rate_m_s=4.0,
-            sink_rate_m_s=2.5,
+            min_turn_radius_m=22.0**2 / (GRAVITY_M_S2 * math.tan(math.radians(65.0))),
+            climb_rate_m_s=5.0,
+            sink_rate_m_s=5.0,
             land_speed_m_s=1.0,
-            acceptance_radius_m=30.0,
-            loiter_radius_m=60.0,
-            takeoff_alt_m=30.0,
-            rtl_alt_m=50.0,
+            acceptance_radius_m=50.0,
+            loiter_radius_m=80.0,
+            takeoff_alt_m=50.0,
+            rtl_alt_m=100.0,
         )
 
     @classmethod
@@ -226,6 +238,11 @@ class Vehicle:
 
         A copter brakes to exit_speed by the time it is switch_radius_m from the end
         (where the next leg takes over), less a quarter metre so that it gets there."""
+        if self.is_plane:
+            self.l1_track(n0, e0, n, e, dt)
+            self._climb_toward(up, dt)
+            self._advance(dt)
+            return
         ln, le = n - n0, e - e0
         length = math.hypot(ln, le)
         if length < 1.0:
@@ -294,24 +311,6 @@ class Vehicle:
         self.vu_m_s = -rate
         self._advance(dt)
 
-    @property
-    def glide_slope(self) -> float:
-        """The steepest glide (rise over run) the sink rate allows, with a margin."""
-        return 0.9 * self.sink_rate_m_s / max(self.cruise_speed_m_s, 1.0)
-
-    def glide(self, dt: float, n: float | None = None, e: float | None = None) -> None:
-        """Plane landing: toward the point on the glide slope, or (none given)
-        straight on, sinking."""
-        if n is not None and e is not None:
-            dn, de = n - self.north_m, e - self.east_m
-            self._steer_plane(math.atan2(de, dn), self.cruise_speed_m_s, dt)
-            self._climb_toward(min(self.up_m, math.hypot(dn, de) * self.glide_slope), dt)
-            self._advance(dt)
-            return
-        self._steer_plane(self.heading_rad, self.cruise_speed_m_s, dt)
-        self._climb_toward(-1.0, dt)
-        self._advance(dt)
-
     def roll_out(self, dt: float) -> bool:
         """Plane on the runway: brake along its heading; True once stopped."""
         v = max(0.0, self.ground_speed_m_s - self.limits.accel_m_s2 * 2.0 * dt)
@@ -330,6 +329,75 @@ class Vehicle:
         self.ve_m_s = math.sin(self.heading_rad) * v
         self.north_m += self.vn_m_s * dt
         self.east_m += self.ve_m_s * dt
+
+    # ------------------------------------------------------------------ plane navigation
+
+    @property
+    def l1_distance_m(self) -> float:
+        """AP_L1_Control's L1 distance: damping * period * ground speed / pi."""
+        return self.limits.l1_damping * self.limits.l1_period_s * max(self.ground_speed_m_s, 0.1) / math.pi
+
+    def l1_track(self, n0: float, e0: float, n: float, e: float, dt: float) -> None:
+        """One step of ArduPlane's L1 waypoint guidance along A (n0, e0) -> B (n, e)
+        (AP_L1_Control::update_waypoint): back to A when more than L1 behind it,
+        straight at B once 3 s past it, else the L1 point on the line with a capture
+        angle of at most 45 degrees; the lateral acceleration K v^2 / L1 sin(Nu),
+        K = 4 damping^2, within the bank limit."""
+        v_n, v_e = self.vn_m_s, self.ve_m_s
+        speed = math.hypot(v_n, v_e)
+        if speed < 0.1:
+            speed = 0.1
+            v_n, v_e = math.cos(self.heading_rad) * speed, math.sin(self.heading_rad) * speed
+        l1 = self.limits.l1_damping * self.limits.l1_period_s * speed / math.pi
+        ab_n, ab_e = n - n0, e - e0
+        ab_len = math.hypot(ab_n, ab_e)
+        if ab_len < 1e-6:
+            ab_n, ab_e = n - self.north_m, e - self.east_m
+            if math.hypot(ab_n, ab_e) < 1e-6:
+                ab_n, ab_e = math.cos(self.heading_rad), math.sin(self.heading_rad)
+        norm = math.hypot(ab_n, ab_e)
+        ab_n, ab_e = ab_n / norm, ab_e / norm
+        a_n, a_e = self.north_m - n0, self.east_m - e0
+        a_dist = math.hypot(a_n, a_e)
+        along = a_n * ab_n + a_e * ab_e
+
+        def toward(p_n: float, p_e: float) -> float:
+            # Nu to fly straight at a point: the angle of the velocity to the line of sight.
+            d = math.hypot(p_n, p_e)
+            u_n, u_e = (-p_n / d, -p_e / d) if d > 1e-9 else (ab_n, ab_e)
+            return math.atan2(v_n * u_e - v_e * u_n, v_n * u_n + v_e * u_e)
+
+        if a_dist > l1 and along / max(a_dist, 1.0) < -0.7071:
+            nu = toward(a_n, a_e)
+        elif along > ab_len + speed * 3.0:
+            nu = toward(self.north_m - n, self.east_m - e)
+        else:
+            nu2 = math.atan2(v_n * ab_e - v_e * ab_n, v_n * ab_n + v_e * ab_e)
+            crosstrack = a_n * ab_e - a_e * ab_n
+            nu1 = math.asin(_clamp(crosstrack / max(l1, 0.1), -0.7071, 0.7071))
+            nu = nu1 + nu2
+        # North/east as ArduPilot's x/y: a positive Nu asks for a right turn (positive roll).
+        nu = _clamp(nu, -0.5 * math.pi, 0.5 * math.pi)
+        k_l1 = 4.0 * self.limits.l1_damping**2
+        lat_acc = k_l1 * speed * speed / l1 * math.sin(nu)
+        self._steer_plane_accel(lat_acc, self.cruise_speed_m_s, dt)
+
+    def _steer_plane_accel(self, lat_acc_m_s2: float, speed: float, dt: float) -> None:
+        """Fly at ``speed`` (airspeed, no wind) turning with a lateral acceleration
+        (positive: to the right) within the bank limit."""
+        lim = self.limits
+        v = self.ground_speed_m_s
+        speed = _clamp(speed, lim.min_speed_m_s, lim.max_speed_m_s)
+        v += _clamp(speed - v, -lim.accel_m_s2 * dt, lim.accel_m_s2 * dt)
+        v = max(v, lim.min_speed_m_s)
+        max_acc = GRAVITY_M_S2 * math.tan(math.radians(lim.bank_limit_deg))
+        acc = _clamp(lat_acc_m_s2, -max_acc, max_acc)
+        rate = acc / v
+        self.heading_rad = _wrap_pi(self.heading_rad + rate * dt)
+        self._turn_rate_rad_s = rate
+        self.roll_rad = math.atan2(acc, GRAVITY_M_S2)
+        self.vn_m_s = math.cos(self.heading_rad) * v
+        self.ve_m_s = math.sin(self.heading_rad) * v
 
     # ------------------------------------------------------------------ internals
 
@@ -414,15 +482,22 @@ class Takeoff(Task):
     up_m: float
     n: float | None = None
     e: float | None = None
+    pitch_deg: float | None = None  # a plane's minimum climb pitch (NAV_TAKEOFF param1)
 
     def update(self, v: Vehicle, dt: float) -> bool:
         if v.is_plane:
+            # ArduPlane: roll along the runway, rotate, then climb holding the course it
+            # had on the ground, at the takeoff pitch within the climb rate limit, until
+            # above the takeoff altitude (verify_takeoff).
             if v.landed and v.ground_speed_m_s < 0.8 * v.cruise_speed_m_s:
                 v.ground_run(dt)
                 return False
-            ahead = 1000.0
-            v.fly_to(v.north_m + math.cos(v.heading_rad) * ahead, v.east_m + math.sin(v.heading_rad) * ahead, self.up_m, dt)
-            return v.up_m >= self.up_m - 2.0
+            pitch = self.pitch_deg if self.pitch_deg is not None and self.pitch_deg > 0 else v.limits.takeoff_pitch_deg
+            v._steer_plane_accel(0.0, v.cruise_speed_m_s, dt)
+            v.vu_m_s = min(v.ground_speed_m_s * math.tan(math.radians(pitch)), v.climb_rate_m_s)
+            v._advance(dt)
+            # Done where levelling off at the vertical acceleration limit ends at the altitude.
+            return v.up_m >= self.up_m - v.vu_m_s**2 / (2.0 * v.limits.accel_m_s2)
         if self.n is None or self.e is None:
             self.n, self.e = v.north_m, v.east_m
         v.fly_to(self.n, self.e, self.up_m, dt)
@@ -463,13 +538,14 @@ class GoTo(Task):
         de = self.e - v.east_m
         dist = math.hypot(dn, de)
         if v.is_plane:
+            # ArduPlane's verify_nav_wp: within the acceptance distance, or past the
+            # line through the waypoint square to the leg ("passed waypoint").
             if dist <= self.radius_m:
                 return True
-            # Passed it: beyond the line through the waypoint square to the leg.
             assert self.line_from is not None
             ln = self.n - self.line_from[0]
             le = self.e - self.line_from[1]
-            return ln * dn + le * de < 0.0 and dist < 3.0 * max(self.radius_m, v.limits.min_turn_radius_m)
+            return ln * dn + le * de < 0.0
         return dist <= self.radius_m and abs(self.up - v.up_m) <= 1.0
 
 
@@ -517,17 +593,23 @@ class Loiter(Task):
 class Land(Task):
     """Land on a point (or straight ahead / right here when none is given).
 
-    Copters get over the point, then descend. Planes need room for a glide: if
-    the point is too close or not ahead, they first fly out to an approach point
-    on the line from the landing point through themselves, then glide in. Once
-    past the point they keep their heading and sink, so they always touch down.
+    Copters get over the point, then descend. Planes land as ArduPlane's
+    AP_Landing slope does: along the line from the previous waypoint
+    (``line_from``) to the landing point, descending on the slope from the
+    height they start at to the point; at LAND_FLARE_ALT (or LAND_FLARE_SEC of
+    sink) they lock their heading and sink slowly to touchdown, then roll out.
     """
 
     n: float | None = None
     e: float | None = None
+    line_from: tuple[float, float] | None = None
     _phase: str = "start"
+    _from_up_m: float = 0.0
     _approach: GoTo | None = None
-    _seen_ahead: bool = False
+
+    # Without a previous waypoint (a landing after RTL) the plane first flies out to
+    # an approach point on this slope (rise over run), as a pilot would set one up.
+    APPROACH_SLOPE = math.tan(math.radians(5.0))
 
     def update(self, v: Vehicle, dt: float) -> bool:
         if v.is_plane:
@@ -548,49 +630,67 @@ class Land(Task):
 
     def _plane(self, v: Vehicle, dt: float) -> bool:
         if self._phase == "start":
-            self._phase = "final" if v.landed or self.n is None else self._plan(v)
-        if self._phase == "approach":
+            self._phase = "rollout" if v.landed else "approach"
+            if self.line_from is None and not v.landed and self.n is not None and self.e is not None:
+                self._set_up_approach(v)
+            if self.line_from is None:
+                self.line_from = (v.north_m, v.east_m)
+            self._from_up_m = v.up_m
+        if self._phase == "out":
             assert self._approach is not None
             if self._approach.update(v, dt):
-                self._phase = "final"
+                self.line_from = (self._approach.n, self._approach.e)
+                self._from_up_m = v.up_m
+                self._phase = "approach"
             return False
-        if self._phase == "final" and not v.landed:
-            if self.n is None or self.e is None or self._passed(v):
-                v.glide(dt)
+        if self._phase == "approach":
+            lim = v.limits
+            if v.up_m <= lim.flare_alt_m or v.up_m <= -v.vu_m_s * lim.flare_sec_s:
+                self._phase = "flare"
+            elif self.n is None or self.e is None:
+                v._steer_plane_accel(0.0, v.cruise_speed_m_s, dt)
+                v._climb_toward(-1.0, dt)
+                v._advance(dt)
+                return False
             else:
-                v.glide(dt, self.n, self.e)
-            if v.up_m <= 0.3:
+                n0, e0 = self.line_from  # type: ignore[misc]
+                ln, le = self.n - n0, self.e - e0
+                length = math.hypot(ln, le)
+                along = ((v.north_m - n0) * ln + (v.east_m - e0) * le) / length if length > 1.0 else 1.0
+                target = self._from_up_m * (1.0 - _clamp(along / max(length, 1.0), 0.0, 1.0))
+                v.l1_track(n0, e0, self.n, self.e, dt)
+                v._climb_toward(target - 1.0 if along >= length else target, dt)
+                v._advance(dt)
+                return False
+        if self._phase == "flare":
+            v._steer_plane_accel(0.0, v.cruise_speed_m_s, dt)  # heading locked
+            # The flare takes about LAND_FLARE_SEC, ending at the landing sink rate.
+            v.vu_m_s = -max(v.limits.flare_sink_m_s, v.up_m / max(v.limits.flare_sec_s, 0.1))
+            v._advance(dt)
+            if v.up_m <= 0.05:
                 v.up_m = 0.0
                 v.vu_m_s = 0.0
                 v.landed = True
+                self._phase = "rollout"
             return False
         if v.roll_out(dt):
             v.stop_on_ground()
             return True
         return False
 
-    def _passed(self, v: Vehicle) -> bool:
+    def _set_up_approach(self, v: Vehicle) -> None:
         assert self.n is not None and self.e is not None
-        dn, de = self.n - v.north_m, self.e - v.east_m
-        ahead = abs(_wrap_pi(math.atan2(de, dn) - v.heading_rad)) < 0.5 * math.pi
-        self._seen_ahead = self._seen_ahead or (ahead and math.hypot(dn, de) > 5.0)
-        # Once the point has been ahead, losing it behind means we flew over it.
-        return self._seen_ahead and not ahead
-
-    def _plan(self, v: Vehicle) -> str:
-        assert self.n is not None and self.e is not None
-        slope = v.glide_slope
-        need_m = v.up_m / slope
+        need_m = v.up_m / self.APPROACH_SLOPE
         rn, re = v.north_m - self.n, v.east_m - self.e
         dist = math.hypot(rn, re)
         ahead = abs(_wrap_pi(math.atan2(-re, -rn) - v.heading_rad)) < math.radians(60)
         if dist >= need_m and ahead:
-            return "final"
+            return
         out_m = max(need_m, 3.0 * v.limits.min_turn_radius_m)
         if dist < 1.0:
             rn, re, dist = -math.cos(v.heading_rad), -math.sin(v.heading_rad), 1.0
         self._approach = GoTo(self.n + rn / dist * out_m, self.e + re / dist * out_m, v.up_m, v.limits.acceptance_radius_m)
-        return "approach"
+        self._phase = "out"
 
 
 @dataclass
@@ -762,7 +862,7 @@ class MissionRunner:
         cmd = item.command
         n, e, up = v.local_target(item)
         if cmd in (mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_VTOL_TAKEOFF):
-            return Takeoff(up if up > 0.5 else v.limits.takeoff_alt_m)
+            return Takeoff(up if up > 0.5 else v.limits.takeoff_alt_m, pitch_deg=finite(item.param1))
         if v.landed and cmd in WAYPOINT_COMMANDS | {
             mavlink.MAV_CMD_NAV_LOITER_TIME,
             mavlink.MAV_CMD_NAV_LOITER_TURNS,
@@ -780,7 +880,9 @@ class MissionRunner:
             is_wp = cmd == mavlink.MAV_CMD_NAV_WAYPOINT
             hold = finite(item.param1) if is_wp and not v.is_plane else 0.0
             radius = finite(item.param2) if is_wp else 0.0
-            radius = radius if radius > 0 else v.limits.acceptance_radius_m
+            if radius <= 0 and v.is_plane:
+                radius = self._plane_turn_distance(n, e)
+            radius = radius if radius > 0 else (0.0 if v.is_plane else v.limits.acceptance_radius_m)
             return GoTo(n, e, up, radius, max(hold, 0.0), self._exit_speed(n, e, radius), self._leg_start)
         radius = finite(item.param3)  # its sign gives the direction: >= 0 clockwise
         if cmd == mavlink.MAV_CMD_NAV_LOITER_TIME:
@@ -792,11 +894,29 @@ class MissionRunner:
         if cmd in (mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_NAV_VTOL_LAND):
             if item.x == 0 and item.y == 0:
                 return Land()
-            return Land(n, e)
+            return Land(n, e, line_from=self._leg_start)
         if cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             return ReturnToLaunch(v.limits.rtl_alt_m)
         # NAV_DELAY, CONDITION_DELAY: wait where we are.
         return Delay(max(finite(item.param1), 0.0), v.north_m, v.east_m, v.up_m)
+
+    def _plane_turn_distance(self, n: float, e: float) -> float:
+        """ArduPlane's acceptance distance without param2 (AP_L1_Control::turn_distance):
+        min(WP_RADIUS, L1) scaled by the turn onto the next leg up to 90 degrees;
+        90 degrees when there is no next leg (setup_turn_angle)."""
+        v = self.v
+        n0, e0 = self._leg_start or (v.north_m, v.east_m)
+        turn_deg = 90.0
+        for later in self.items[self.current + 1 :]:
+            if later.command not in NAV_COMMANDS:
+                continue
+            if later.command in WAYPOINT_COMMANDS | {mavlink.MAV_CMD_NAV_LAND} and not (later.x == 0 and later.y == 0):
+                n2, e2, _ = v.local_target(later)
+                if math.hypot(n2 - n, e2 - e) > 1e-6 and math.hypot(n - n0, e - e0) > 1e-6:
+                    turn_deg = abs(math.degrees(_wrap_pi(math.atan2(e2 - e, n2 - n) - math.atan2(e - e0, n - n0))))
+            break
+        l1 = v.limits.l1_damping * v.limits.l1_period_s * v.cruise_speed_m_s / math.pi
+        return min(v.limits.acceptance_radius_m, l1) * min(turn_deg, 90.0) / 90.0
 
     _LOOKAHEAD_WAYPOINTS = 8
 

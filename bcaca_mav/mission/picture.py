@@ -63,9 +63,13 @@ def _waypoint_labels(cells: tuple, mission: Mission | None) -> list[str]:
 
 def draw_plan(path_png: str | Path, grid: GridMap, result: PlanResult,
               mission: Mission | None = None, *, start: tuple[int, int] | None = None,
-              goal: tuple[int, int] | None = None, dpi: int = 120) -> list[Path]:
+              goal: tuple[int, int] | None = None, dpi: int = 120, waypoints: tuple | None = None,
+              track_cells: np.ndarray | None = None, flown_cells: np.ndarray | None = None) -> list[Path]:
     """Write the map picture and the convergence picture; the two paths.
-    ``start``/``goal`` default to the path's ends (give them to mark a failed plan's)."""
+    ``start``/``goal`` default to the path's ends (give them to mark a failed plan's).
+    ``waypoints`` (cells) are the legs flown, by default the path's turn cells;
+    ``track_cells`` / ``flown_cells`` ((n, 2) fractional row, col) draw the
+    predicted and the flown track."""
     new_figure = _figure_class()
     out = Path(path_png)
     conv = convergence_path(out)
@@ -79,7 +83,7 @@ def draw_plan(path_png: str | Path, grid: GridMap, result: PlanResult,
         pr, pc = np.asarray(result.path, dtype=float).T
         ax.plot(pc, pr, "-", color="tab:blue", lw=1.5, alpha=0.6, label="cell path")
         ax.plot(pc, pr, ".", color="tab:blue", ms=3)
-        cells = waypoints_from_path(result.path)
+        cells = tuple(waypoints) if waypoints is not None else waypoints_from_path(result.path)
         wr, wc = np.asarray(cells, dtype=float).T
         ax.plot(wc, wr, "-", color="tab:orange", lw=2, label="waypoint legs")
         ax.plot(wc[1:], wr[1:], "o", color="tab:orange", ms=6, mec="black", mew=0.5)
@@ -88,6 +92,10 @@ def draw_plan(path_png: str | Path, grid: GridMap, result: PlanResult,
                         color="black", bbox={"boxstyle": "round,pad=0.15", "fc": "white", "alpha": 0.8})
         start = start or result.path[0]
         goal = goal or result.path[-1]
+    if track_cells is not None and len(track_cells):
+        ax.plot(track_cells[:, 1], track_cells[:, 0], "--", color="tab:purple", lw=1.5, label="predicted track")
+    if flown_cells is not None and len(flown_cells):
+        ax.plot(flown_cells[:, 1], flown_cells[:, 0], "-", color="tab:red", lw=1.0, alpha=0.8, label="flown track")
     if start is not None:
         ax.plot(start[1], start[0], "s", color="tab:green", ms=10, mec="black", label="start")
     if goal is not None:
