@@ -77,8 +77,9 @@ class PlaneKinematics:
 
     ``turn_radius_given_m`` replaces the radius computed from the speed, the
     bank limit and the L1 period when it is set. ``glide_slope_deg``,
-    ``takeoff_ground_m`` (the ground roll) and ``rollout_m`` describe the
-    airframe and the field, not ArduPlane parameters: ArduPlane descends from the approach waypoint's height, so the
+    ``takeoff_ground_m`` (the ground roll) and ``rollout_m`` (from the landing
+    point to where it stops: the float in the flare and the braking) describe
+    the airframe and the field, not ArduPlane parameters: ArduPlane descends from the approach waypoint's height, so the
     builder places that waypoint on this slope.
     """
 
@@ -98,7 +99,7 @@ class PlaneKinematics:
     landing_approach_given_m: float | None = None
     flare_alt_m: float = 3.0
     flare_sec_s: float = 2.0
-    rollout_m: float = 60.0
+    rollout_m: float = 100.0
 
     @property
     def is_plane(self) -> bool:

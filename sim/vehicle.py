@@ -605,6 +605,7 @@ class Land(Task):
     line_from: tuple[float, float] | None = None
     _phase: str = "start"
     _from_up_m: float = 0.0
+    _flare_sink_m_s: float = 0.0
     _approach: GoTo | None = None
 
     # Without a previous waypoint (a landing after RTL) the plane first flies out to
@@ -647,6 +648,8 @@ class Land(Task):
             lim = v.limits
             if v.up_m <= lim.flare_alt_m or v.up_m <= -v.vu_m_s * lim.flare_sec_s:
                 self._phase = "flare"
+                # The flare takes about LAND_FLARE_SEC, at no less than the landing sink rate.
+                self._flare_sink_m_s = max(lim.flare_sink_m_s, v.up_m / max(lim.flare_sec_s, 0.1))
             elif self.n is None or self.e is None:
                 v._steer_plane_accel(0.0, v.cruise_speed_m_s, dt)
                 v._climb_toward(-1.0, dt)
@@ -664,8 +667,7 @@ class Land(Task):
                 return False
         if self._phase == "flare":
             v._steer_plane_accel(0.0, v.cruise_speed_m_s, dt)  # heading locked
-            # The flare takes about LAND_FLARE_SEC, ending at the landing sink rate.
-            v.vu_m_s = -max(v.limits.flare_sink_m_s, v.up_m / max(v.limits.flare_sec_s, 0.1))
+            v.vu_m_s = -self._flare_sink_m_s
             v._advance(dt)
             if v.up_m <= 0.05:
                 v.up_m = 0.0

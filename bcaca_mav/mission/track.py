@@ -291,8 +291,8 @@ def track_distance_m(track_xy: np.ndarray, reference: PredictedTrack) -> np.ndar
 @dataclass(frozen=True)
 class TrackComparison:
     """A flown track against the predicted one (metres): the largest distance of
-    a flown point from the predicted track, the closest approach to an obstacle
-    or the map's edge, the flown and the predicted length."""
+    a flown sample from the predicted track, the closest approach of a sample to
+    an obstacle or the map's edge, the flown and the predicted length."""
 
     max_deviation_m: float
     closest_approach_m: float
@@ -304,8 +304,9 @@ def compare_tracks(flown_xy: np.ndarray, predicted: PredictedTrack, obstacles: M
     flown_xy = np.asarray(flown_xy, dtype=float).reshape(-1, 2)
     deviation = track_distance_m(flown_xy, predicted)
     d = np.diff(flown_xy, axis=0)
-    line = LineString(flown_xy) if len(flown_xy) > 1 else shapely.Point(flown_xy[0])
+    # At the samples themselves: a chord between two samples of a turn cuts inside it.
+    points = shapely.MultiPoint(flown_xy) if len(flown_xy) > 1 else shapely.Point(flown_xy[0])
     return TrackComparison(max_deviation_m=float(deviation.max(initial=0.0)),
-                           closest_approach_m=obstacles.clearance_m(line),
+                           closest_approach_m=obstacles.clearance_m(points),
                            flown_length_m=float(np.hypot(d[:, 0], d[:, 1]).sum()),
                            predicted_length_m=predicted.length_m)
