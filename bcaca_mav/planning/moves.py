@@ -138,7 +138,7 @@ def clear_points(free: np.ndarray, margin_cells: float, d_row: float, d_col: flo
     from the map's edge (outside the map counts as obstacle)."""
     rows, cols = free.shape
     reach = int(math.ceil(margin_cells + 1))
-    padded = np.zeros((rows + 2 * reach, cols + 2 * reach), dtype=bool)
+    padded = np.ones((rows + 2 * reach, cols + 2 * reach), dtype=bool)  # outside: obstacle
     padded[reach:reach + rows, reach:reach + cols] = ~free
     near = np.zeros((rows, cols), dtype=bool)
     for i in range(-reach, reach + 1):
