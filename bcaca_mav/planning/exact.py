@@ -69,7 +69,20 @@ def shortest_path(grid: GridMap, start: Cell, goal: Cell, rules: MoveRules,
     moves = _moves_by_cell(grid, rules.corner_cutting, rules.clearance_cells) if mask is None \
         else _move_lists(mask, cols)
     if rules.needs_room or rules.goal_headings is not None:
-        return _shortest_path_room(moves, cols, start, goal, rules)
+        # First with the octile distance, which is cheap and enough on open maps;
+        # when that search grows past a budget, again guided by the remaining
+        # length without the room rules: a lower bound on it with them (every
+        # path they allow the plain rules allow too), consistent edge by edge and
+        # far closer, at the price of one backward search over the map.
+        found = _shortest_path_room(moves, cols, start, goal, rules, None, max_pops=20 * (grid.rows + grid.cols))
+        if found is not None:
+            return found
+        plain = MoveRules(max_turn_deg=rules.max_turn_deg, corner_cutting=rules.corner_cutting,
+                          clearance_cells=rules.clearance_cells)
+        ctg = cost_to_go(grid, goal, plain, move_mask(grid, plain) if mask is None else mask)
+        found = _shortest_path_room(moves, cols, start, goal, rules, ctg.reshape(-1, 9).tolist())
+        assert found is not None
+        return found
     gr, gc = goal
     goal_id = gr * cols + gc
     turn_limited = rules.max_turn_steps < 4
@@ -133,14 +146,17 @@ _START = 5  # "previous turn" of the first leg: the start's room applies
 
 
 def _shortest_path_room(moves: list[list[tuple[int, int, float]]], cols: int, start: Cell, goal: Cell,
-                        rules: MoveRules) -> tuple[list[Cell], float]:
+                        rules: MoveRules, to_go: list[list[float]] | None,
+                        max_pops: int | None = None) -> tuple[list[Cell], float] | None:
     """A* over (cell, heading, previous turn, steps on the current leg).
 
     A turn of s at the end of a leg is allowed when the leg (steps x step
     length) holds the previous turn's room and this one's; the goal is reached
     when the last leg holds the last turn's room and the goal's. Steps are
     counted up to a cap beyond which every condition holds, so states past the
-    cap are equivalent and merged: the search is still exact."""
+    cap are equivalent and merged: the search is still exact. ``to_go`` (per
+    cell, per heading) is the heuristic, the octile distance when None; None is
+    returned when ``max_pops`` states were expanded without an answer."""
     room = [0.0] + [rules.room(t) for t in range(1, 5)]
     prev_need = room + [rules.start_room_cells]  # index: previous turn 0..4, or _START
     finite = [v for v in prev_need + [rules.goal_room_cells] if math.isfinite(v)]
@@ -151,22 +167,30 @@ def _shortest_path_room(moves: list[list[tuple[int, int, float]]], cols: int, st
     turn_size = [[min(abs(h - k) % 8, 8 - abs(h - k) % 8) for k in range(8)] for h in range(8)]
     goal_room = rules.goal_room_cells
     goal_headings = rules.goal_headings
-    gr, gc = goal
-    goal_id = gr * cols + gc
+    goal_id = goal[0] * cols + goal[1]
     h0 = NO_HEADING if rules.start_heading is None else rules.start_heading
     start_state = (((start[0] * cols + start[1]) * 9 + h0) * 6 + _START) * m
     if start == goal:
         return [start], 0.0
     best = {start_state: 0.0}
     parent: dict[int, int] = {start_state: -1}
-    heap = [(octile(start, goal), 0.0, start_state)]
+    gr, gc = goal
+    h_start = octile(start, goal) if to_go is None else to_go[start[0] * cols + start[1]][h0]
+    if not math.isfinite(h_start):
+        raise _no_path(start, goal, rules)
+    heap = [(h_start, 0.0, start_state)]
     push, pop = heapq.heappush, heapq.heappop
+    inf = math.inf
     diag = SQRT2 - 2.0
     end_state = -1
+    pops = 0
     while heap:
         _, g, state = pop(heap)
         if g > best[state]:
             continue
+        pops += 1
+        if max_pops is not None and pops > max_pops:
+            return None
         rest, n = divmod(state, m)
         rest, p = divmod(rest, 6)
         cell, h = divmod(rest, 9)
@@ -194,14 +218,20 @@ def _shortest_path_room(moves: list[list[tuple[int, int, float]]], cols: int, st
                     if leg < prev_need[p] + room[s] - 1e-9:
                         continue
                     np_, nn = s, 1
-            nxt = ((nxt_cell * 9 + k) * 6 + np_) * m + nn
-            ng = g + step
-            if ng < best.get(nxt, math.inf) - 1e-12:
-                best[nxt] = ng
-                parent[nxt] = state
+            if to_go is None:
                 r, c = divmod(nxt_cell, cols)
                 dr, dc = abs(r - gr), abs(c - gc)
-                push(heap, (ng + dr + dc + diag * (dr if dr < dc else dc), ng, nxt))
+                h_next = dr + dc + diag * (dr if dr < dc else dc)
+            else:
+                h_next = to_go[nxt_cell][k]
+                if h_next == inf:
+                    continue  # not even the plain rules reach the goal from there
+            nxt = ((nxt_cell * 9 + k) * 6 + np_) * m + nn
+            ng = g + step
+            if ng < best.get(nxt, inf) - 1e-12:
+                best[nxt] = ng
+                parent[nxt] = state
+                push(heap, (ng + h_next, ng, nxt))
     if end_state < 0:
         raise _no_path(start, goal, rules)
     path: list[Cell] = []
