@@ -38,8 +38,11 @@ def plan_mission(config: MissionConfig) -> PlanResult:
     ends with no ant at the goal returns success=False (callers decide)."""
     rng = np.random.default_rng(config.seed)
     log.info("planning %s with %s (seed %s)", config.source, config.planner, config.seed)
-    result = plan(config.planner, config.grid, config.start, config.goal, config.rules,
-                  config.params, rng)
+    try:
+        result = plan(config.planner, config.grid, config.start, config.goal, config.rules,
+                      config.params, rng)
+    except NoPathError as e:
+        raise NoPathError(f"{config.source}: {e}") from None
     return replace(result, seed=config.seed)
 
 

@@ -199,6 +199,7 @@ def evaluate(name: str, config: MissionConfig, planner: str) -> Outcome:
             np.random.default_rng(1),
         )
     except NoPathError:
+        out.plan_s = time.perf_counter() - t0
         out.refused = why_no_path(config)
         return out
     out.plan_s = time.perf_counter() - t0

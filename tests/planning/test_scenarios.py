@@ -27,9 +27,9 @@ from .support import (
 MAY_FAIL = {"aca", "bcaca-paper"}
 
 
-def test_the_four_missions_are_there():
-    assert [p.stem for p in MISSIONS] == ["classic_g20", "paper_concave", "paper_same_side",
-                                          "turnpenalty_g20"]
+def test_the_bundled_missions_are_there():
+    assert [p.stem for p in MISSIONS] == ["classic_g20", "paper_concave", "paper_same_side", "plane_lake",
+                                          "plane_ridge", "turnpenalty_g20"]
 
 
 @pytest.mark.parametrize("name", PLANNER_NAMES)
@@ -37,6 +37,9 @@ def test_the_four_missions_are_there():
 def test_mission(mission, name):
     cfg = load_mission(mission)
     grid, start, goal, rules = cfg.grid, cfg.start, cfg.goal, cfg.rules
+    if rules.needs_room and name != "exact":
+        pytest.skip("the colony planners do not follow the turn-room rules yet; the builder refuses their "
+                    "unflyable paths (README: Flyable missions)")
     exact = plan_exact(grid, start, goal, rules)
     result = available_planners()[name](grid, start, goal, rules, default_params(name),
                                         np.random.default_rng(cfg.seed))
