@@ -54,6 +54,10 @@ def _waypoint_labels(cells: tuple, mission: Mission | None) -> list[str]:
     if mission is not None:
         first = 1 if mission.firmware is Firmware.ARDUPILOT else 0
         seqs = [seq for seq, item in enumerate(mission.items) if item.command == 16 and seq >= first]
+        landing = [item.command for item in mission.items[-3:]] == [189, 16, 21]  # DO_LAND_START, approach, NAV_LAND
+        if landing and seqs and seqs[-1] == len(mission.items) - 2:
+            # A plane's landing: the goal is the NAV_LAND, after the approach waypoint.
+            seqs[-1] = len(mission.items) - 1
         if len(seqs) == len(cells) - 1:
             return [str(s) for s in seqs]
         log.warning("the mission has %d waypoints, the path %d turn points; numbering 1..n",
