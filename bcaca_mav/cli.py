@@ -392,6 +392,12 @@ def cmd_fly(args: argparse.Namespace) -> int:
     else:
         cells = " ".join(f"{r},{c}" for r, c in report.obstacle_cells_entered[:10])
         print(f"the flown track entered {len(report.obstacle_cells_entered)} obstacle or off-map cells: {cells}")
+    if report.comparison is not None:
+        cmp = report.comparison
+        print(f"flown against predicted: at most {cmp.max_deviation_m:.1f} m off the predicted track; "
+              f"closest approach to an obstacle or the map's edge {cmp.closest_approach_m:.1f} m "
+              f"(margin {config.vehicle.clearance_margin_m:g} m); flown {cmp.flown_length_m:.0f} m, "
+              f"predicted {cmp.predicted_length_m:.0f} m")
     if report.fence_breaches:
         print(f"fence breached {len(report.fence_breaches)} times; first: {report.fence_breaches[0]}")
     if report.ok:
@@ -539,7 +545,8 @@ def _replace_rules(config: MissionConfig, rules: MoveRules, args: argparse.Names
     heading = rules.start_heading if args.start_heading is None else heading_index(
         _number_or_text(args.start_heading), "--start-heading")
     corner = rules.corner_cutting or bool(args.corner_cutting)
-    return replace(config, rules=MoveRules(max_turn_deg=max_turn, corner_cutting=corner, start_heading=heading))
+    # replace(), not a new MoveRules: the vehicle's flyability rules stay.
+    return replace(config, rules=replace(rules, max_turn_deg=max_turn, corner_cutting=corner, start_heading=heading))
 
 
 def _number_or_text(text: str) -> float | str:

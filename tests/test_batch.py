@@ -146,8 +146,19 @@ def test_a_bad_or_unreachable_scheduler_is_one_line(tmp_path, monkeypatch, capsy
 
 def test_the_bundled_fleet_plans(tmp_path, capsys) -> None:
     assert (
-        main(["plan-batch", str(MISSIONS / "fleet_canberra.yaml"), "-o", str(tmp_path), "--planner", "exact", "--workers", "2"])
+        main(
+            [
+                "plan-batch",
+                str(MISSIONS / "fleets" / "canberra.yaml"),
+                "-o",
+                str(tmp_path),
+                "--planner",
+                "exact",
+                "--workers",
+                "2",
+            ]
+        )
         == EXIT_OK
     )
-    names = [e.name for e in load_fleet(MISSIONS / "fleet_canberra.yaml")]
+    names = [e.name for e in load_fleet(MISSIONS / "fleets" / "canberra.yaml")]
     assert sorted(p.stem for p in tmp_path.glob("*.plan")) == sorted(names)
