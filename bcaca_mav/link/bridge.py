@@ -30,7 +30,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from bcaca_mav.errors import ConfigError, LinkError, MissionTransferError
 from bcaca_mav.link.command import CommandSender
 from bcaca_mav.link.connection import Beater, Codec, open_connection, wait_vehicle_heartbeat
+from bcaca_mav.link.firmware import Note, profile_for
 from bcaca_mav.link.monitor import FlightEvent, FlightReport, FlightTracker, ItemReached, MissionCurrent, Position
+from bcaca_mav.link.recovery import Classification, FailureOutcome, Holding, OnFailure, classify
 from bcaca_mav.link.results import MissionResult
 from bcaca_mav.link.signing import load_signing_key
 from bcaca_mav.link.transfer import (
@@ -46,7 +48,7 @@ from bcaca_mav.link.transfer import (
     SetCurrent,
 )
 from bcaca_mav.link.url import LinkUrl, parse_link_url
-from bcaca_mav.link.verify import mission_differences
+from bcaca_mav.link.verify import Comparison, compare
 from bcaca_mav.mission.items import Firmware, Mission, MissionItem, MissionType
 
 __all__ = [
@@ -57,8 +59,10 @@ __all__ = [
     "ItemReached",
     "LinkUrl",
     "MissionCurrent",
+    "OnFailure",
     "Position",
     "TransferProgress",
+    "UploadFailed",
     "UploadReport",
     "load_signing_key",
     "parse_link_url",
@@ -99,10 +103,36 @@ class TransferProgress:
 
 @dataclass(frozen=True)
 class UploadReport:
+    """What an upload did and what its read-back found.
+
+    ``verified`` is True only when every type was read back and matched what the
+    firmware keeps; ``compared`` counts the items compared per type and MAV_CMD
+    (home aside); ``notes`` are the fields the firmware drops or packs, once each."""
+
     counts: dict[MissionType, int]  # items uploaded per type
-    verified: bool  # read back and compared item by item
+    verified: bool
     elapsed_s: float
     opaque_ids: dict[MissionType, int] = field(default_factory=dict)
+    compared: dict[MissionType, dict[int, int]] = field(default_factory=dict)
+    differences: dict[MissionType, tuple[str, ...]] = field(default_factory=dict)
+    notes: tuple[Note, ...] = ()
+
+
+class UploadFailed(MissionTransferError):
+    """An upload failed; ``outcome`` says what the vehicle holds now and what the
+    bridge did about it (restored, cleared, or nothing)."""
+
+    def __init__(self, message, *, outcome: FailureOutcome, **kwargs) -> None:
+        super().__init__(message, **kwargs)
+        self.outcome = outcome
+
+
+def _unique_notes(groups) -> tuple[Note, ...]:
+    seen: dict[tuple[int, str], Note] = {}
+    for notes in groups:
+        for note in notes:
+            seen.setdefault((note.command, note.field), note)
+    return tuple(seen.values())
 
 
 class Bridge:
@@ -131,7 +161,9 @@ class Bridge:
         self.autopilot = heartbeat.autopilot
         self.vehicle_type = heartbeat.type
         self.firmware = Firmware.ARDUPILOT if heartbeat.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA else Firmware.PX4
-        self.home_at_seq0 = self.firmware is Firmware.ARDUPILOT
+        # What the vehicle keeps of each item, and whether seq 0 is its home.
+        self.profile = profile_for(heartbeat.autopilot, heartbeat.type)
+        self.home_at_seq0 = self.profile.home_at_seq0
         self.transfer_options = {
             "timeout_s": timeout_s,
             "item_timeout_s": item_timeout_s,
@@ -156,6 +188,7 @@ class Bridge:
         source_system: int = 255,
         source_component: int = MAV_COMP_ID_MISSIONPLANNER,
         target_system: int | None = None,
+        target_component: int | None = None,
         signing_key: str | os.PathLike | bytes | None = None,
         baud: int = 57600,
         transfer_timeout_s: float = DEFAULT_TIMEOUT_S,
@@ -166,7 +199,8 @@ class Bridge:
     ) -> Bridge:
         """Open ``url`` and wait up to ``timeout_s`` for a vehicle's HEARTBEAT.
 
-        ``target_system`` picks one vehicle when several share the link.
+        ``target_system`` (and ``target_component``) pick one vehicle when several
+        share the link: every message goes to it, and only its answers are taken.
         ``signing_key`` (a key file's path, or 32 raw bytes) turns on MAVLink 2
         signing both ways: unsigned messages are then dropped. The transfer
         options are the mission protocol's timeouts and retries (spec defaults);
@@ -193,7 +227,7 @@ class Bridge:
         probe = Beater(conn, threading.Lock())
         probe.start()
         try:
-            heartbeat = wait_vehicle_heartbeat(conn, target_system, timeout_s, url)
+            heartbeat = _wait_target(conn, target_system, target_component, timeout_s, url)
         except BaseException:
             probe.stop()
             conn.close()
@@ -259,20 +293,35 @@ class Bridge:
         *,
         verify: bool = True,
         on_progress: Callable[[TransferProgress], None] | None = None,
+        on_failure: OnFailure | str = OnFailure.RESTORE,
     ) -> UploadReport:
         """Upload the mission (and its fence and rally points when it has them), then
-        read each back and compare item by item. Any failure or mismatch raises
-        MissionTransferError; it never passes silently."""
+        read each back and compare it with what the firmware keeps (see
+        bcaca_mav.link.firmware). Any failure or mismatch raises UploadFailed; it
+        never passes silently.
+
+        Before writing a type the bridge reads what the vehicle holds of it; after a
+        failure it reads again and says what the vehicle holds: the previous plan,
+        the new one, or a mix. A mix is restored to the previous plan
+        (``on_failure="restore"``), cleared (``"clear"``) or left (``"leave"``), and
+        that step is read back too (UploadFailed.outcome)."""
         started = time.monotonic()
+        on_failure = OnFailure(on_failure)
         plan = self._items_for_vehicle(mission)
-        opaque_ids = {mt: self._upload_type(mt, items, on_progress) for mt, items in plan.items()}
-        if verify:
-            self.verify(mission)
+        opaque_ids: dict[MissionType, int] = {}
+        comparisons: dict[MissionType, Comparison] = {}
+        for mt, items in plan.items():
+            opaque_ids[mt], comparison = self._upload_guarded(mt, items, on_progress, on_failure, verify)
+            if comparison is not None:
+                comparisons[mt] = comparison
         return UploadReport(
             counts={mt: len(items) for mt, items in plan.items()},
-            verified=verify,
+            verified=len(comparisons) == len(plan) and all(c.matches for c in comparisons.values()),
             elapsed_s=time.monotonic() - started,
             opaque_ids=opaque_ids,
+            compared={mt: dict(c.compared) for mt, c in comparisons.items()},
+            differences={mt: c.differences for mt, c in comparisons.items() if c.differences},
+            notes=_unique_notes(c.notes for c in comparisons.values()),
         )
 
     def upload_items(
@@ -282,39 +331,57 @@ class Bridge:
         *,
         verify: bool = True,
         on_progress: Callable[[TransferProgress], None] | None = None,
+        on_failure: OnFailure | str = OnFailure.RESTORE,
     ) -> int:
         """Upload one mission type's items as they are (seq 0 included: on ArduPilot it
         is home), then read them back and compare; the vehicle's opaque plan id (0 when
-        it has none). The other types on the vehicle are left alone."""
+        it has none). The other types on the vehicle are left alone. Failures as for
+        upload()."""
         mission_type = MissionType(mission_type)
-        items = tuple(items)
-        opaque_id = self._upload_type(mission_type, items, on_progress)
-        if verify:
-            self._verify(mission_type, items)
-        return opaque_id
+        return self._upload_guarded(mission_type, tuple(items), on_progress, OnFailure(on_failure), verify)[0]
 
-    def _upload_type(self, mission_type: MissionType, items: tuple[MissionItem, ...], on_progress) -> int:
-        uploader = MissionUploader(
-            items,
-            mission_type,
-            self.target_system,
-            self.target_component,
-            fast_recovery=self.fast_recovery,
-            rtt=self._rtt,
-            **self.transfer_options,
-        )
+    def _upload_guarded(
+        self, mission_type: MissionType, items: tuple[MissionItem, ...], on_progress, on_failure: OnFailure, verify: bool
+    ) -> tuple[int, Comparison | None]:
+        """One type's upload between two read-backs: what the vehicle held before, and
+        (after a failure) what it holds now."""
+        previous = self._read_quietly(mission_type)
+        uploader = self._uploader(mission_type, items)
         try:
-            return self._run(uploader, on_progress).opaque_id
+            opaque_id = self._run(uploader, on_progress).opaque_id
         except MissionTransferError as err:
-            if not (uploader.sent_all and self._upload_landed_anyway(err, items)):
-                raise self._explain_upload_failure(err) from None
-            return 0
+            got = self._read_quietly(mission_type)
+            if got is not None and err.result is MissionResult.TIMEOUT and uploader.sent_all:
+                # Only the final ACK may have gone missing (items sent ahead with fast
+                # recovery can complete an upload unasked): the read-back decides.
+                comparison = compare(items, got, self.profile, mission_type)
+                if comparison.matches:
+                    log.warning("%s; the read-back matches the upload, so it did land", err)
+                    return 0, comparison
+            raise self._recover(err, mission_type, previous, items, got, on_failure) from None
+        if not verify:
+            return opaque_id, None
+        try:
+            got = self.download_items(mission_type, patience=READBACK_PATIENCE)
+        except MissionTransferError as err:
+            raise self._recover(err, mission_type, previous, items, None, on_failure) from None
+        comparison = compare(items, got, self.profile, mission_type)
+        if not comparison.matches:
+            diffs = comparison.differences
+            err = MissionTransferError(
+                f"{mission_type.name.lower()} read back differs from the upload ({len(diffs)} differences; first: {diffs[0]})",
+                result=MissionResult.MISMATCH,
+                mission_type=mission_type,
+                phase="verify",
+                stopped_at=_first_seq(diffs[0]),
+            )
+            raise self._recover(err, mission_type, previous, items, got, on_failure) from None
+        return opaque_id, comparison
 
-    def verify(self, mission: Mission) -> None:
-        """Read back each type the mission has and compare item by item; a difference
-        raises MissionTransferError (result MISMATCH, phase "verify")."""
-        for mt, items in self._items_for_vehicle(mission).items():
-            self._verify(mt, items)
+    def verify(self, mission: Mission) -> dict[MissionType, Comparison]:
+        """Read back each type the mission has and compare it with what the firmware
+        keeps; a difference raises MissionTransferError (result MISMATCH, phase "verify")."""
+        return {mt: self._verify(mt, items) for mt, items in self._items_for_vehicle(mission).items()}
 
     def download_items(
         self,
@@ -358,23 +425,38 @@ class Bridge:
             home=home,
         )
 
-    def clear(self, mission_type: MissionType | None = None) -> None:
+    def clear(self, mission_type: MissionType | None = None, *, verify: bool = True) -> None:
         """Clear one mission type, or all three (None); a fence or rally type the
-        vehicle does not support counts as clear."""
+        vehicle does not support counts as clear. With ``verify`` each type is read
+        back: items left (home aside) raise MissionTransferError (phase "verify")."""
         for mt in MissionType if mission_type is None else (MissionType(mission_type),):
-            clearer = MissionClearer(
-                mt,
-                self.target_system,
-                self.target_component,
-                timeout_s=self.transfer_options["timeout_s"],
-                retries=self.transfer_options["retries"],
-            )
             try:
-                self._run(clearer)
+                self._clear_type(mt, verify=verify)
             except MissionTransferError as err:
                 unsupported = err.result is MissionResult.UNSUPPORTED
                 if mission_type is not None or mt is MissionType.MISSION or not unsupported:
                     raise
+
+    def _clear_type(self, mission_type: MissionType, *, verify: bool = False) -> None:
+        clearer = MissionClearer(
+            mission_type,
+            self.target_system,
+            self.target_component,
+            timeout_s=self.transfer_options["timeout_s"],
+            retries=self.transfer_options["retries"],
+        )
+        self._run(clearer)
+        if not verify:
+            return
+        left = len(self.download_items(mission_type, patience=READBACK_PATIENCE))
+        home = int(self.home_at_seq0 and mission_type is MissionType.MISSION)
+        if left > home:
+            raise MissionTransferError(
+                f"{mission_type.name.lower()} clear accepted, but the vehicle still holds {left - home} items",
+                result=MissionResult.MISMATCH,
+                mission_type=mission_type,
+                phase="verify",
+            )
 
     def set_current(self, seq: int) -> None:
         """Make mission item ``seq`` the current one (confirmed by MISSION_CURRENT)."""
@@ -595,10 +677,11 @@ class Bridge:
             plan[MissionType.RALLY] = tuple(mission.rally)
         return plan
 
-    def _verify(self, mission_type: MissionType, items: Sequence[MissionItem]) -> None:
+    def _verify(self, mission_type: MissionType, items: Sequence[MissionItem]) -> Comparison:
         got = self.download_items(mission_type, patience=READBACK_PATIENCE)
-        diffs = mission_differences(items, got, ardupilot=self.home_at_seq0)
-        if diffs:
+        comparison = compare(items, got, self.profile, mission_type)
+        if not comparison.matches:
+            diffs = comparison.differences
             raise MissionTransferError(
                 f"{mission_type.name.lower()} read back differs from the upload ({len(diffs)} differences; first: {diffs[0]})",
                 result=MissionResult.MISMATCH,
@@ -606,45 +689,85 @@ class Bridge:
                 phase="verify",
                 stopped_at=_first_seq(diffs[0]),
             )
+        return comparison
 
-    def _upload_landed_anyway(self, err: MissionTransferError, items) -> bool:
-        """True when only the final ACK went missing and the vehicle holds the items
-        (the last ones may have gone out ahead of any request, with fast recovery)."""
-        if err.result is not MissionResult.TIMEOUT:
-            return False
+    def _read_quietly(self, mission_type: MissionType) -> tuple[MissionItem, ...] | None:
+        """The vehicle's items of one type, () for a type it does not support, None
+        when they cannot be read."""
         try:
-            got = self.download_items(err.mission_type, patience=READBACK_PATIENCE)
-        except MissionTransferError:
-            return False
-        if mission_differences(items, got, ardupilot=self.home_at_seq0):
-            return False
-        log.warning("%s; the read-back matches the upload, so it did land", err)
-        return True
+            return self.download_items(mission_type, patience=READBACK_PATIENCE)
+        except MissionTransferError as err:
+            if err.result is MissionResult.UNSUPPORTED and mission_type is not MissionType.MISSION:
+                return ()
+            log.info("reading the vehicle's %s failed: %s", mission_type.name.lower(), err)
+            return None
 
-    def _explain_upload_failure(self, err: MissionTransferError) -> MissionTransferError:
-        mt = err.mission_type
-        rejected = err.result.on_wire
-        if err.result is MissionResult.CANCELLED:
-            note = ""
-        elif rejected and not self.home_at_seq0:
-            note = "; per the protocol the vehicle keeps its previous items"
-        else:
-            note = self._what_the_vehicle_holds(mt)
-        return MissionTransferError(
-            f"{err}{note}",
+    def _recover(
+        self,
+        err: MissionTransferError,
+        mission_type: MissionType,
+        previous: tuple[MissionItem, ...] | None,
+        sent: tuple[MissionItem, ...],
+        got: tuple[MissionItem, ...] | None,
+        on_failure: OnFailure,
+    ) -> UploadFailed:
+        """Say what the vehicle holds after a failed upload and, for a mix, restore the
+        previous plan or clear it as asked, reading the result back."""
+        if got is None:
+            got = self._read_quietly(mission_type)
+        after = self._classify(previous, sent, got, mission_type)
+        now, action = after, ""
+        if after.holding is Holding.MIX and on_failure is not OnFailure.LEAVE:
+            restore = on_failure is OnFailure.RESTORE and previous is not None and len(previous) > after.first
+            action = "restored" if restore else "cleared"
+            try:
+                if restore:
+                    self._run(self._uploader(mission_type, previous))
+                else:
+                    self._clear_type(mission_type)
+            except MissionTransferError as exc:
+                log.warning("%s %s after a failed upload: %s", action.removesuffix("d") + "ing", mission_type.name.lower(), exc)
+            now = self._classify(previous, sent, self._read_quietly(mission_type), mission_type)
+        outcome = FailureOutcome(mission_type, after, now, action)
+        return UploadFailed(
+            f"{err}; {outcome.line()}",
             result=err.result,
-            mission_type=mt,
+            mission_type=mission_type,
             phase=err.phase,
             stopped_at=err.stopped_at,
+            outcome=outcome,
         )
 
-    def _what_the_vehicle_holds(self, mission_type: MissionType) -> str:
+    def _classify(self, previous, sent, got, mission_type: MissionType) -> Classification:
+        if got is None:
+            return Classification(Holding.UNKNOWN, detail="it could not be read back")
+        return classify(previous, sent, got, self.profile, mission_type)
+
+    def _uploader(self, mission_type: MissionType, items: Sequence[MissionItem]) -> MissionUploader:
+        return MissionUploader(
+            items,
+            mission_type,
+            self.target_system,
+            self.target_component,
+            fast_recovery=self.fast_recovery,
+            rtt=self._rtt,
+            **self.transfer_options,
+        )
+
+
+def _wait_target(conn, target_system: int | None, target_component: int | None, timeout_s: float, url: str):
+    """The first vehicle HEARTBEAT from the chosen system and component."""
+    deadline = time.monotonic() + timeout_s
+    while True:
         try:
-            got = self.download_items(mission_type)
-        except MissionTransferError as exc:
-            return f"; what the vehicle holds now is unknown ({exc.result.name} reading it back)"
-        atomic = "" if not self.home_at_seq0 else " (ArduPilot does not replace it atomically)"
-        return f"; the vehicle now holds {len(got)} {mission_type.name.lower()} items{atomic}"
+            heartbeat = wait_vehicle_heartbeat(conn, target_system, max(0.0, deadline - time.monotonic()), url)
+        except LinkError:
+            if target_component is None:
+                raise
+            who = f"system {target_system} " if target_system is not None else ""
+            raise LinkError(f"{url}: no HEARTBEAT from {who}component {target_component} within {timeout_s:g} s") from None
+        if target_component is None or heartbeat.get_srcComponent() == target_component:
+            return heartbeat
 
 
 def _home_item(mission: Mission) -> MissionItem:

@@ -1,78 +1,124 @@
-"""Compare what was uploaded with what the vehicle gives back.
+"""Compare what was uploaded with what the vehicle gives back, as its firmware stores it.
 
-Exact for what is integer on the wire (command, lat/lon as degrees * 1e7),
-tolerant only where vehicles are known to store less:
+The firmware profile (:mod:`bcaca_mav.link.firmware`) says what the vehicle keeps
+of each item; the read-back must equal that prediction in every field it keeps:
 
-- altitude (z): ArduPilot keeps whole centimetres, so |sent - got| <= 0.01 m;
-- frames: a *_INT global frame comes back as its float twin (6 -> 3, 5 -> 0);
-- params: float32 on the wire, compared at float32 precision (NaN == NaN);
-  ArduPilot keeps only param1 of a NAV_WAYPOINT, in whole seconds;
-- ``current`` is the vehicle's to set and is not compared.
+- command, x/y (integers on the wire) exactly; params at float32 precision
+  (NaN == NaN), a profile's tolerance only where the vehicle converts units;
+  z within the unit the firmware keeps (ArduPilot: the same whole centimetre);
+- frames up to their *_INT twin (6 and 3 mean the same);
+- ``current`` is the vehicle's to set and is not compared;
+- on a vehicle with home at seq 0 that item is its own, and is skipped.
 
-On ArduPilot seq 0 is home: its content is the vehicle's, not ours, and is skipped.
+A field the firmware drops is not compared (what it reads back is the
+firmware's constant, not ours); what it drops or packs is a :class:`Note`,
+collected once per (command, field) for the user to read.
 """
 
 from __future__ import annotations
 
 import math
-import struct
+from collections import Counter
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 from bcaca_mav.link.codec import canonical_frame
-from bcaca_mav.mission.items import MissionItem
-
-ALT_TOLERANCE_M = 0.01 + 1e-6
-MAV_CMD_NAV_WAYPOINT = 16
+from bcaca_mav.link.firmware import ARDUCOPTER, GENERIC, FirmwareProfile, Note, Stored, f32
+from bcaca_mav.mission.items import MissionItem, MissionType
 
 
-def _f32(value: float) -> float:
-    return struct.unpack("<f", struct.pack("<f", value))[0]
+@dataclass(frozen=True)
+class Comparison:
+    """One mission type's read-back against the upload."""
+
+    mission_type: MissionType
+    compared: Counter = field(default_factory=Counter)  # MAV_CMD -> items compared
+    differences: tuple[str, ...] = ()  # "item N: field: expected -> got"
+    notes: tuple[Note, ...] = ()  # fields the firmware drops or packs, once each
+
+    @property
+    def matches(self) -> bool:
+        return not self.differences
 
 
-def _same_float(a: float, b: float) -> bool:
+def _same(a: float, b: float, tolerance: float) -> bool:
+    a, b = f32(a), f32(b)
     if math.isnan(a) or math.isnan(b):
         return math.isnan(a) and math.isnan(b)
-    return _f32(a) == _f32(b)
+    return a == b or abs(a - b) <= tolerance
 
 
-def item_differences(sent: MissionItem, got: MissionItem, *, ardupilot: bool = False) -> list[str]:
-    """What differs, as 'field: sent -> got' strings; [] when the item matches."""
+def item_differences(
+    sent: MissionItem,
+    got: MissionItem,
+    *,
+    profile: FirmwareProfile | None = None,
+    mission_type: MissionType = MissionType.MISSION,
+    ardupilot: bool = False,
+) -> list[str]:
+    """What differs from what the firmware would keep of ``sent``, as 'field: expected
+    -> got' strings; [] when the item matches. ``ardupilot`` stands for ``profile=ARDUCOPTER``."""
+    profile = profile or (ARDUCOPTER if ardupilot else GENERIC)
+    return field_differences(profile.stored(mission_type, sent), got, profile, mission_type)
+
+
+def field_differences(expected: Stored, got: MissionItem, profile: FirmwareProfile, mission_type) -> list[str]:
+    """The kept fields of ``got`` that differ from the prediction."""
+    want, dropped = expected.item, expected.dropped
+    if want.command != got.command:
+        return [f"command: {want.command} -> {got.command}"]
     diffs = []
-    if sent.command != got.command:
-        diffs.append(f"command: {sent.command} -> {got.command}")
-    if canonical_frame(sent.frame) != canonical_frame(got.frame):
-        diffs.append(f"frame: {sent.frame} -> {got.frame}")
-    if sent.x != got.x:
-        diffs.append(f"x: {sent.x} -> {got.x}")
-    if sent.y != got.y:
-        diffs.append(f"y: {sent.y} -> {got.y}")
-    if not (abs(sent.z - got.z) <= ALT_TOLERANCE_M or _same_float(sent.z, got.z)):
-        diffs.append(f"z: {sent.z} -> {got.z}")
-    if bool(sent.autocontinue) != bool(got.autocontinue):
-        diffs.append(f"autocontinue: {sent.autocontinue} -> {got.autocontinue}")
-    waypoint = ardupilot and sent.command == MAV_CMD_NAV_WAYPOINT
+    if "frame" not in dropped and canonical_frame(want.frame) != canonical_frame(got.frame):
+        diffs.append(f"frame: {want.frame} -> {got.frame}")
+    for name in ("x", "y"):
+        if name not in dropped and getattr(want, name) != getattr(got, name):
+            diffs.append(f"{name}: {getattr(want, name)} -> {getattr(got, name)}")
+    if "z" not in dropped and not _same(want.z, got.z, profile.z_tolerance(mission_type)):
+        diffs.append(f"z: {want.z} -> {got.z}")
+    if "autocontinue" not in dropped and bool(want.autocontinue) != bool(got.autocontinue):
+        diffs.append(f"autocontinue: {want.autocontinue} -> {got.autocontinue}")
     for k in (1, 2, 3, 4):
-        a, b = getattr(sent, f"param{k}"), getattr(got, f"param{k}")
-        if _same_float(a, b):
+        if f"param{k}" in dropped:
             continue
-        if waypoint:
-            if k > 1:
-                continue
-            # A copter keeps whole seconds of hold time; a vehicle that keeps the
-            # value as sent matched above.
-            if math.isfinite(a) and _same_float(float(int(a)), b):
-                continue
-        diffs.append(f"param{k}: {a} -> {b}")
+        a, b = getattr(want, f"param{k}"), getattr(got, f"param{k}")
+        if not _same(a, b, profile.tolerance(mission_type, want.command, k)):
+            diffs.append(f"param{k}: {a} -> {b}")
     return diffs
 
 
-def mission_differences(sent: Sequence[MissionItem], got: Sequence[MissionItem], *, ardupilot: bool = False) -> list[str]:
-    """Every difference, as 'item N: ...' strings; [] when the lists match."""
+def compare(
+    sent: Sequence[MissionItem],
+    got: Sequence[MissionItem],
+    profile: FirmwareProfile = GENERIC,
+    mission_type: MissionType = MissionType.MISSION,
+) -> Comparison:
+    """The read-back of one mission type against the upload, item by item."""
+    mission_type = MissionType(mission_type)
     if len(sent) != len(got):
-        return [f"{len(sent)} items sent, {len(got)} on the vehicle"]
-    out = []
+        return Comparison(mission_type, differences=(f"{len(sent)} items sent, {len(got)} on the vehicle",))
+    skip_home = profile.home_at_seq0 and mission_type is MissionType.MISSION
+    compared: Counter = Counter()
+    diffs: list[str] = []
+    notes: dict[tuple[int, str], Note] = {}
     for seq, (a, b) in enumerate(zip(sent, got)):
-        if ardupilot and seq == 0:
+        if skip_home and seq == 0:
             continue  # home: the vehicle's own
-        out += [f"item {seq}: {d}" for d in item_differences(a, b, ardupilot=ardupilot)]
-    return out
+        expected = profile.stored(mission_type, a)
+        for note in expected.notes:
+            notes.setdefault((note.command, note.field), note)
+        compared[a.command] += 1
+        diffs += [f"item {seq}: {d}" for d in field_differences(expected, b, profile, mission_type)]
+    return Comparison(mission_type, compared, tuple(diffs), tuple(notes.values()))
+
+
+def mission_differences(
+    sent: Sequence[MissionItem],
+    got: Sequence[MissionItem],
+    *,
+    profile: FirmwareProfile | None = None,
+    mission_type: MissionType = MissionType.MISSION,
+    ardupilot: bool = False,
+) -> list[str]:
+    """Every difference, as 'item N: ...' strings; [] when the lists match."""
+    profile = profile or (ARDUCOPTER if ardupilot else GENERIC)
+    return list(compare(sent, got, profile, mission_type).differences)
