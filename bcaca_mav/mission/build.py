@@ -30,9 +30,14 @@ Items, in order (ArduPilot; PX4 is the same without the home item):
 3. NAV_WAYPOINT at each turn point after the start, and the goal, at
    ``cruise_alt_m``: param2 the acceptance radius, param4 the yaw (the bearing
    of the leg flown into it, whole degrees, so a PX4 copter faces where it
-   flies; ArduPilot ignores it).
+   flies). On ArduPilot only what it keeps (see `ArduPilotStorage`).
 4. the end action: RTL (frame MISSION, no coordinates), LAND at the goal
    (altitude 0), or NAV_LOITER_UNLIM at the goal at cruise altitude.
+
+ArduPilot does not keep every field of an item (AP_Mission packs each command
+into a few bytes); a value it drops would read back as something else and
+mislead whoever reads the file. So for ArduPilot the builder emits what the
+vehicle will hold, and warns where that loses a configured value.
 
 Frames: items with a position use MAV_FRAME_GLOBAL_RELATIVE_ALT (3), as
 QGroundControl stores them; the integer coordinates are those a
@@ -143,6 +148,26 @@ def check_turns(lat_deg, lon_deg, max_turn_deg: float, names: Sequence[str] | No
     return angles
 
 
+class ArduPilotStorage:
+    """The little the builder must know of what AP_Mission keeps (ArduPilot 4.x,
+    AP_Mission::mavlink_int_to_mission_cmd; checked against ArduCopter SITL):
+
+    - NAV_WAYPOINT: a copter keeps only the hold time (param1); the acceptance
+      radius is WPNAV_RADIUS and the yaw follows WP_YAW_BEHAVIOR. A plane keeps
+      the acceptance radius in a byte (whole metres, at most 255), not the yaw.
+    - NAV_LAND param4 is kept as a direction: 0 reads back as 1.
+    """
+
+    LAND_PARAM4 = 1.0
+    PLANE_RADIUS_MAX_M = 255
+
+    @staticmethod
+    def waypoint_radius_m(radius_m: float, plane: bool) -> float:
+        if not plane:
+            return 0.0
+        return float(min(ArduPilotStorage.PLANE_RADIUS_MAX_M, int(radius_m)))
+
+
 def mission_items(x_e7: Sequence[int], y_e7: Sequence[int], vehicle: VehicleConfig, *,
                   home_alt_m: float, yaw_deg: Sequence[float]) -> tuple[MissionItem, ...]:
     """The items for a waypoint polyline given as ints (degrees * 1e7): point 0
@@ -150,9 +175,20 @@ def mission_items(x_e7: Sequence[int], y_e7: Sequence[int], vehicle: VehicleConf
     one per point (the first is unused)."""
     firmware = Firmware(vehicle.firmware)
     plane = vehicle.vehicle_type == "plane"
+    ardupilot = firmware is Firmware.ARDUPILOT
+    radius_m = float(vehicle.acceptance_radius_m)
+    if ardupilot:
+        radius_m = ArduPilotStorage.waypoint_radius_m(radius_m, plane)
+        if radius_m != vehicle.acceptance_radius_m:
+            # Said loudly only for a radius someone chose; the default is dropped quietly.
+            chosen = vehicle.acceptance_radius_m != VehicleConfig.acceptance_radius_m
+            log.log(logging.WARNING if chosen else logging.INFO,"vehicle.acceptance_radius_m %g: ArduPilot %s; the waypoints carry %g",
+                        vehicle.acceptance_radius_m,
+                        "keeps whole metres up to 255" if plane
+                        else "copters ignore it (set WPNAV_RADIUS on the vehicle instead)", radius_m)
     start_x, start_y = int(x_e7[0]), int(y_e7[0])
     items: list[MissionItem] = []
-    if firmware is Firmware.ARDUPILOT:
+    if ardupilot:
         items.append(MissionItem(command=mavlink.MAV_CMD_NAV_WAYPOINT, frame=mavlink.MAV_FRAME_GLOBAL,
                                  x=start_x, y=start_y, z=float(home_alt_m)))
     items.append(MissionItem(command=mavlink.MAV_CMD_NAV_TAKEOFF, frame=FRAME_REL,
@@ -164,13 +200,14 @@ def mission_items(x_e7: Sequence[int], y_e7: Sequence[int], vehicle: VehicleConf
                                  param3=-1.0))
     for x, y, yaw in zip(x_e7[1:], y_e7[1:], yaw_deg[1:]):
         items.append(MissionItem(command=mavlink.MAV_CMD_NAV_WAYPOINT, frame=FRAME_REL,
-                                 param2=float(vehicle.acceptance_radius_m), param4=float(yaw),
+                                 param2=radius_m, param4=0.0 if ardupilot else float(yaw),
                                  x=int(x), y=int(y), z=float(vehicle.cruise_alt_m)))
     end_x, end_y = int(x_e7[-1]), int(y_e7[-1])
     if vehicle.end_action == "RTL":
         items.append(MissionItem(command=mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, frame=FRAME_MISSION))
     elif vehicle.end_action == "LAND":
         items.append(MissionItem(command=mavlink.MAV_CMD_NAV_LAND, frame=FRAME_REL,
+                                 param4=ArduPilotStorage.LAND_PARAM4 if ardupilot else 0.0,
                                  x=end_x, y=end_y, z=0.0))
     elif vehicle.end_action == "LOITER":
         items.append(MissionItem(command=mavlink.MAV_CMD_NAV_LOITER_UNLIM, frame=FRAME_REL,

@@ -201,7 +201,8 @@ def test_rejected_upload_says_the_previous_mission_stays(px4):
     with connect(px4) as b, pytest.raises(MissionTransferError) as info:
         b.upload(Mission(items=mission(10), firmware=Firmware.PX4))
     assert info.value.result is MissionResult.NO_SPACE
-    assert "keeps its previous items" in str(info.value)
+    assert "still holds its previous mission (0 items)" in str(info.value)
+    assert info.value.outcome.previous_intact
 
 
 def test_clear_and_set_current(px4):
@@ -257,7 +258,7 @@ WP = MissionItem(command=16, frame=6, param1=2.0, x=473977123, y=85455123, z=42.
 @pytest.mark.parametrize(
     "got, ok",
     [
-        (dataclasses.replace(WP, z=42.37 + 0.004), True),  # centimetre storage
+        (dataclasses.replace(WP, z=42.37 + 0.004), False),  # kept as sent: exact
         (dataclasses.replace(WP, z=42.38 + 0.001), False),
         (dataclasses.replace(WP, x=WP.x + 1), False),  # lat/lon ints are exact
         (dataclasses.replace(WP, frame=3), True),  # GLOBAL_RELATIVE_ALT_INT -> float twin
@@ -270,6 +271,11 @@ WP = MissionItem(command=16, frame=6, param1=2.0, x=473977123, y=85455123, z=42.
 )
 def test_item_differences(got, ok):
     assert (item_differences(WP, got) == []) is ok
+
+
+def test_ardupilot_keeps_altitude_in_centimetres():
+    assert item_differences(WP, dataclasses.replace(WP, z=42.37 + 0.004), ardupilot=True) == []
+    assert item_differences(WP, dataclasses.replace(WP, z=42.38 + 0.001), ardupilot=True) != []
 
 
 def test_ardupilot_waypoint_keeps_only_whole_seconds():

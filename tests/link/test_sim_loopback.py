@@ -103,7 +103,8 @@ def test_fly_the_mission_and_monitor_it(firmware):
     home = MissionItem(command=16, frame=0, x=473977420, y=85455940, z=0.0)
     takeoff = MissionItem(command=22, frame=3, x=home.x, y=home.y, z=10.0)
     legs = tuple(MissionItem(command=16, frame=3, x=home.x + 3000 * i, y=home.y + 2000 * i, z=10.0) for i in (1, 2))
-    land = MissionItem(command=21, frame=3, x=legs[-1].x, y=legs[-1].y, z=0.0)
+    # param4 1: what ArduPilot keeps of a landing's yaw (a direction; 0 reads back as 1).
+    land = MissionItem(command=21, frame=3, param4=1.0, x=legs[-1].x, y=legs[-1].y, z=0.0)
     plan = Mission(items=(home, takeoff, *legs, land), firmware=Firmware.ARDUPILOT, home=HOME)
     cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware=firmware, home=HOME, speedup=50)
     events = []

@@ -68,15 +68,33 @@ def test_items_for_ardupilot_copter():
     assert mission.home == (home.x / 1e7, home.y / 1e7, 584.0)
     assert (takeoff.frame, takeoff.z) == (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 20.0)
     assert (speed.frame, speed.param1, speed.param2, speed.param3) == (mavlink.MAV_FRAME_MISSION, 1.0, 10.0, -1.0)
-    assert (wp1.frame, wp1.param2, wp1.z) == (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 2.0, 30.0)
-    # param4: the bearing of the leg into the waypoint (east, then south-east).
-    assert (wp1.param4, wp2.param4) == (90.0, 135.0)
+    # ArduCopter keeps neither the acceptance radius (WPNAV_RADIUS) nor the yaw: both 0.
+    assert (wp1.frame, wp1.param2, wp1.z) == (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 0.0, 30.0)
+    assert (wp1.param4, wp2.param4) == (0.0, 0.0)
     lat, lon = cell2geodetic(np.array([0, 0, 2]), np.array([0, 1, 3]), CANBERRA, (3, 4))
     assert [(it.x, it.y) for it in (home, wp1, wp2)] == [
         (round(a * 1e7), round(b * 1e7)) for a, b in zip(lat, lon)]
     assert rtl == MissionItem(command=RTL, frame=mavlink.MAV_FRAME_MISSION)
     assert mission.fence == () and mission.rally == () and mission.firmware is Firmware.ARDUPILOT
     assert not any(it.current for it in mission.items)
+
+
+def test_px4_waypoints_carry_radius_and_yaw():
+    config = rows_config(["....", "....", "...."], (0, 0), (2, 3), vehicle=VehicleConfig(firmware="px4"))
+    wp1, wp2 = mission_items_of(build_mission(config, result_of([(0, 0), (0, 1), (1, 2), (2, 3)])), NAV_WP)
+    # param4: the bearing of the leg into the waypoint (east, then south-east).
+    assert (wp1.param2, wp1.param4, wp2.param4) == (2.0, 90.0, 135.0)
+
+
+def test_ardupilot_plane_waypoints_keep_the_radius_in_whole_metres():
+    config = rows_config(["....", "....", "...."], (0, 0), (2, 3),
+                         vehicle=VehicleConfig(vehicle_type="plane", acceptance_radius_m=300.5))
+    wps = mission_items_of(build_mission(config, result_of([(0, 0), (0, 1), (1, 2), (2, 3)])), NAV_WP)[1:]
+    assert {(wp.param2, wp.param4) for wp in wps} == {(255.0, 0.0)}
+
+
+def mission_items_of(mission, command):
+    return [it for it in mission.items if it.command == command]
 
 
 @pytest.mark.parametrize("end_action, command, alt", [
@@ -215,7 +233,15 @@ def test_ardupilot_and_px4_differ_exactly_by_the_home_item(case):
     config, result = case
     ap = build_mission(replace(config, vehicle=replace(config.vehicle, firmware="ardupilot")), result, fence=True)
     px4 = build_mission(replace(config, vehicle=replace(config.vehicle, firmware="px4")), result, fence=True)
-    assert ap.items[1:] == px4.items
+    # ... and by what ArduPilot does not keep: the waypoints' acceptance radius (copters)
+    # and yaw, and the landing's yaw (a direction, 1).
+    def as_ardupilot_keeps(item):
+        if item.command == NAV_WP:
+            plane = config.vehicle.vehicle_type == "plane"
+            return replace(item, param2=float(min(255, int(item.param2))) if plane else 0.0, param4=0.0)
+        return replace(item, param4=1.0) if item.command == mavlink.MAV_CMD_NAV_LAND else item
+
+    assert ap.items[1:] == tuple(as_ardupilot_keeps(it) for it in px4.items)
     assert ap.items[0].command == NAV_WP and ap.items[0].frame == mavlink.MAV_FRAME_GLOBAL
     assert (ap.fence, ap.rally, ap.home) == (px4.fence, px4.rally, px4.home)
     assert (ap.firmware, px4.firmware) == (Firmware.ARDUPILOT, Firmware.PX4)
