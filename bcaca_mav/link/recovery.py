@@ -99,7 +99,11 @@ def classify(
             old.append(seq)
         else:
             neither.append(seq)
-    parts = [f"{_items(seqs)} from {plan}" for seqs, plan in ((new, "the new one"), (old, "the previous one"), (neither, "neither")) if seqs]
+    parts = [
+        f"{_items(seqs)} from {plan}"
+        for seqs, plan in ((new, "the new one"), (old, "the previous one"), (neither, "neither"))
+        if seqs
+    ]
     return Classification(Holding.MIX, held, ", ".join(parts) or "no items", first=first)
 
 

@@ -182,10 +182,11 @@ def mission_items(x_e7: Sequence[int], y_e7: Sequence[int], vehicle: VehicleConf
         if radius_m != vehicle.acceptance_radius_m:
             # Said loudly only for a radius someone chose; the default is dropped quietly.
             chosen = vehicle.acceptance_radius_m != VehicleConfig.acceptance_radius_m
-            log.log(logging.WARNING if chosen else logging.INFO,"vehicle.acceptance_radius_m %g: ArduPilot %s; the waypoints carry %g",
-                        vehicle.acceptance_radius_m,
-                        "keeps whole metres up to 255" if plane
-                        else "copters ignore it (set WPNAV_RADIUS on the vehicle instead)", radius_m)
+            why = ("keeps whole metres up to 255" if plane
+                   else "copters ignore it (set WPNAV_RADIUS on the vehicle instead)")
+            log.log(logging.WARNING if chosen else logging.INFO,
+                    "vehicle.acceptance_radius_m %g: ArduPilot %s; the waypoints carry %g",
+                    vehicle.acceptance_radius_m, why, radius_m)
     start_x, start_y = int(x_e7[0]), int(y_e7[0])
     items: list[MissionItem] = []
     if ardupilot:
