@@ -29,7 +29,7 @@ from bcaca_mav.config import (
 )
 from bcaca_mav.errors import BcacaMavError, ConfigError
 from bcaca_mav.grid import load_map_file
-from bcaca_mav.link.bridge import ItemReached, Position, TransferProgress
+from bcaca_mav.link.bridge import ItemReached, OnFailure, Position, TransferProgress
 from bcaca_mav.mission.formats.plan import write_plan
 from bcaca_mav.mission.formats.wpl import write_wpl
 from bcaca_mav.mission.items import Firmware
@@ -48,6 +48,7 @@ from bcaca_mav.workflow import (
 )
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_NO_PATH, EXIT_LINK = 0, 2, 3, 4
+ON_FAILURE_CHOICES = tuple(o.value for o in OnFailure)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -121,6 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_link_options(u, required=True)
     u.add_argument("--fence", action="store_true", help="upload the geofence too")
     u.add_argument("--no-verify", action="store_true", help="skip the read-back comparison")
+    add_on_failure_option(u)
     add_planner_options(u)
     u.set_defaults(handler=cmd_upload)
 
@@ -138,6 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("mission", help="mission file (YAML) with geo and vehicle sections")
     add_link_options(f, required=False)
     f.add_argument("--fence", action="store_true", help="upload the geofence too")
+    add_on_failure_option(f)
     f.add_argument("--speedup", type=_positive_float, default=DEFAULT_SIM_SPEEDUP,
                    help=f"the bundled simulator's speed-up (default {DEFAULT_SIM_SPEEDUP:g})")
     f.add_argument("--flight-timeout-s", type=_positive_float, default=600.0,
@@ -145,6 +148,22 @@ def build_parser() -> argparse.ArgumentParser:
     add_planner_options(f)
     f.set_defaults(handler=cmd_fly)
     return parser
+
+
+def add_on_failure_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--on-failure", choices=ON_FAILURE_CHOICES, default="restore",
+                   help="when a failed upload leaves the vehicle with a mix of the old and the new mission (ArduPilot "
+                        "writes items as they arrive): restore the previous one (default), clear it, or leave it")
+
+
+def _system_id(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number 1-255, got {text!r}") from None
+    if not 1 <= value <= 255:
+        raise argparse.ArgumentTypeError(f"must be a whole number 1-255, got {text!r}")
+    return value
 
 
 def add_link_options(p: argparse.ArgumentParser, *, required: bool) -> None:
@@ -155,6 +174,10 @@ def add_link_options(p: argparse.ArgumentParser, *, required: bool) -> None:
     p.add_argument("--heartbeat-timeout-s", type=_positive_float, default=10.0,
                    help="how long to wait for the vehicle's heartbeat (default 10)")
     p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file (64 hex characters)")
+    p.add_argument("--target-system", type=_system_id, metavar="N",
+                   help="the vehicle's system id, when the link carries several (default: the first heard)")
+    p.add_argument("--target-component", type=_system_id, metavar="N",
+                   help="the autopilot's component id (default: that of the first heartbeat)")
     p.add_argument("--fast-recovery", action="store_true",
                    help="lossy radios: adapt transfer timeouts to the measured round trip and resend ahead "
                         "(sends items before the vehicle asks; off by default)")
@@ -187,14 +210,33 @@ def _upload_bar() -> Callable[[TransferProgress], None]:
     return on_progress
 
 
+def _connect(args: argparse.Namespace):
+    return connect(args.connect, timeout_s=args.heartbeat_timeout_s, signing_key=args.signing_key,
+                   baud=args.baud, fast_recovery=args.fast_recovery, allow_remote=args.allow_remote,
+                   target_system=args.target_system, target_component=args.target_component)
+
+
+def _readback_text(report) -> str:
+    if not report.verified:
+        return "; not verified (--no-verify)"
+    compared = sum(sum(per_cmd.values()) for per_cmd in report.compared.values())
+    return f"; read back: {compared} items match what the vehicle keeps"
+
+
+def print_upload_notes(report) -> None:
+    """What the firmware drops or packs, once each (not errors)."""
+    for note in report.notes:
+        print(f"note: {note.text}")
+
+
 def cmd_upload(args: argparse.Namespace) -> int:
     mission = mission_from_file(args.file, fence=args.fence, planner=args.planner, seed=args.seed)
-    with connect(args.connect, timeout_s=args.heartbeat_timeout_s, signing_key=args.signing_key,
-                 baud=args.baud, fast_recovery=args.fast_recovery, allow_remote=args.allow_remote) as bridge:
-        report = bridge.upload(mission, verify=not args.no_verify, on_progress=_upload_bar())
+    with _connect(args) as bridge:
+        report = bridge.upload(mission, verify=not args.no_verify, on_progress=_upload_bar(),
+                               on_failure=args.on_failure)
         print(f"uploaded {_types_text(report.counts)} items to system {bridge.target_system} "
-              f"({bridge.firmware.value}) in {report.elapsed_s:.2f} s"
-              + ("; read back and identical" if report.verified else "; not verified (--no-verify)"))
+              f"({bridge.profile.name}) in {report.elapsed_s:.2f} s" + _readback_text(report))
+        print_upload_notes(report)
     return EXIT_OK
 
 
@@ -202,8 +244,7 @@ def cmd_download(args: argparse.Namespace) -> int:
     out = Path(args.output)
     if out.suffix.lower() not in (".plan", ".waypoints"):
         raise ConfigError(f"download: -o must end in .plan or .waypoints, got {args.output!r}")
-    with connect(args.connect, timeout_s=args.heartbeat_timeout_s, signing_key=args.signing_key,
-                 baud=args.baud, fast_recovery=args.fast_recovery, allow_remote=args.allow_remote) as bridge:
+    with _connect(args) as bridge:
         mission = bridge.download()
     written = write_plan(mission, out) if out.suffix.lower() == ".plan" else write_wpl(mission, out)
     print(f"downloaded {len(mission.items)} mission, {len(mission.fence)} fence and {len(mission.rally)} "
@@ -212,10 +253,9 @@ def cmd_download(args: argparse.Namespace) -> int:
 
 
 def cmd_clear(args: argparse.Namespace) -> int:
-    with connect(args.connect, timeout_s=args.heartbeat_timeout_s, signing_key=args.signing_key,
-                 baud=args.baud, fast_recovery=args.fast_recovery, allow_remote=args.allow_remote) as bridge:
+    with _connect(args) as bridge:
         bridge.clear()
-        print(f"cleared mission, fence and rally points on system {bridge.target_system}")
+        print(f"cleared mission, fence and rally points on system {bridge.target_system} (read back: none left)")
     return EXIT_OK
 
 
@@ -250,10 +290,13 @@ def cmd_fly(args: argparse.Namespace) -> int:
     report = fly(config, connect_url=args.connect, fence=args.fence, speedup=args.speedup,
                  signing_key=args.signing_key, timeout_s=args.flight_timeout_s, fast_recovery=args.fast_recovery,
                  heartbeat_timeout_s=args.heartbeat_timeout_s, baud=args.baud, allow_remote=args.allow_remote,
-                 on_upload=_upload_bar(), on_flight=progress, result=result, mission=mission)
+                 on_upload=_upload_bar(), on_flight=progress, result=result, mission=mission,
+                 on_failure=args.on_failure, target_system=args.target_system,
+                 target_component=args.target_component)
     progress.bar.finish()
     flight = report.flight
-    print(f"uploaded {_types_text(report.upload.counts)} items, read back and identical")
+    print(f"uploaded {_types_text(report.upload.counts)} items" + _readback_text(report.upload))
+    print_upload_notes(report.upload)
     print(f"waypoints reached: {len(set(flight.waypoints_reached))} of {len(mission.items)} items "
           f"({report.waypoints_total} waypoints); mission {'completed' if flight.mission_completed else 'NOT completed'}")
     print(f"flight time: {flight.flight_time_s:.1f} s; track length: {flight.distance_m:.0f} m; "

@@ -16,7 +16,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from bcaca_mav.config import MissionConfig, load_mission
 from bcaca_mav.errors import ConfigError, NoPathError
 from bcaca_mav.geo import cell2geodetic, geodetic2cell
-from bcaca_mav.link.bridge import Bridge, FlightEvent, FlightReport, TransferProgress, UploadReport
+from bcaca_mav.link.bridge import Bridge, FlightEvent, FlightReport, OnFailure, TransferProgress, UploadReport
 from bcaca_mav.mission.build import build_mission
 from bcaca_mav.mission.formats.geojson import write_geojson
 from bcaca_mav.mission.formats.plan import write_plan
@@ -107,9 +107,12 @@ def mission_from_file(path: str | Path, *, fence: bool = False, planner: str | N
 
 
 def connect(url: str, *, timeout_s: float = 10.0, signing_key: str | None = None, baud: int = 57600,
-            fast_recovery: bool = False, allow_remote: bool = False) -> Bridge:
+            fast_recovery: bool = False, allow_remote: bool = False, target_system: int | None = None,
+            target_component: int | None = None) -> Bridge:
+    """``target_system`` / ``target_component`` pick one vehicle on a link that carries several."""
     return Bridge.connect(url, timeout_s=timeout_s, signing_key=signing_key, baud=baud,
-                          fast_recovery=fast_recovery, allow_remote=allow_remote)
+                          fast_recovery=fast_recovery, allow_remote=allow_remote,
+                          target_system=target_system, target_component=target_component)
 
 
 @dataclass(frozen=True)
@@ -139,6 +142,8 @@ def fly(config: MissionConfig, *, connect_url: str | None = None, fence: bool = 
         speedup: float = DEFAULT_SIM_SPEEDUP, signing_key: str | None = None, timeout_s: float = 600.0,
         fast_recovery: bool = False, heartbeat_timeout_s: float = 10.0, baud: int = 57600,
         allow_remote: bool = False, on_upload: Callable[[TransferProgress], None] | None = None,
+        on_failure: OnFailure | str = OnFailure.RESTORE, target_system: int | None = None,
+        target_component: int | None = None,
         on_flight: Callable[[FlightEvent], None] | None = None,
         result: PlanResult | None = None, mission: Mission | None = None) -> FlyReport:
     """Plan -> build -> upload -> verify -> arm -> AUTO -> follow to the end.
@@ -146,7 +151,8 @@ def fly(config: MissionConfig, *, connect_url: str | None = None, fence: bool = 
     Without ``connect_url`` the bundled simulator is started on loopback at the
     mission's start cell (home), at ``speedup`` times real time, and stopped
     afterwards. ``result`` and ``mission`` skip planning and building when the
-    caller has done them already."""
+    caller has done them already. ``on_failure``: what a failed upload that left a
+    mixed mission on the vehicle turns into (restore, clear, leave; see Bridge.upload)."""
     if result is None or mission is None:
         result, mission = build_from_config(config, fence=fence)
     assert config.geo is not None
@@ -166,8 +172,9 @@ def fly(config: MissionConfig, *, connect_url: str | None = None, fence: bool = 
         log.info("started the bundled simulator on %s at %gx", connect_url, speedup)
     try:
         with connect(connect_url, timeout_s=heartbeat_timeout_s, signing_key=signing_key, baud=baud,
-                     fast_recovery=fast_recovery, allow_remote=allow_remote) as bridge:
-            upload = bridge.upload(mission, on_progress=on_upload)
+                     fast_recovery=fast_recovery, allow_remote=allow_remote, target_system=target_system,
+                     target_component=target_component) as bridge:
+            upload = bridge.upload(mission, on_progress=on_upload, on_failure=on_failure)
             bridge.arm()
             bridge.start_mission()
             flight = bridge.monitor(timeout_s=timeout_s, on_event=on_flight)
