@@ -601,6 +601,8 @@ class Bridge:
             self._observe(msg)
             if not machine.finished and self._addressed_to_us(msg):
                 self._send_all(machine.receive(msg, now))
+            elif msg.get_srcSystem() == self.target_system and hasattr(machine, "heard"):
+                machine.heard(now)  # the vehicle is still there: a silence is the link's losses
         if not machine.finished:
             self._send_all(machine.poll(now))
 

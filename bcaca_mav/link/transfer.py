@@ -24,8 +24,14 @@ as it was. What the vehicle does wrong never raises: it ends the transfer with a
 
 Timing follows the spec: a message that needs an answer is resent when no
 answer came within ``timeout_s`` (1.5 s) or, while items flow, ``item_timeout_s``
-(0.25 s); after ``retries`` (5) resends without an answer the transfer fails
-with TIMEOUT. During an upload the vehicle asks for each item; we answer every
+(0.25 s). The transfer fails with TIMEOUT after ``retries`` (5) resends without
+an answer if nothing at all came from the vehicle while they went out (the
+caller reports every message of the vehicle with :meth:`heard`: heartbeats,
+telemetry); a vehicle that still sends something is given
+``HEARD_RETRY_FACTOR`` times the retries. On a lossy radio six losses in a row
+are common enough (0.2 % of exchanges at 20 % loss each way) to end one upload
+in twelve; a vehicle that is gone is still given up on as the spec says.
+During an upload the vehicle asks for each item; we answer every
 request for an existing seq, in whatever order, repeated or not. A repeat of the
 same request within ``item_timeout_s / 4`` of our answer is taken as a link
 duplicate and not answered again (answering it would make a vehicle that
@@ -63,6 +69,8 @@ MIN_FAST_TIMEOUT_S = 0.01  # the shortest wait fast recovery uses
 # tenths of a millisecond, more under load) would make most waits expire early.
 FAST_TIMEOUT_JITTER_S = 0.002
 REPEATS_PER_RETRY = 4
+# How many times the retries a transfer keeps resending while the vehicle is heard.
+HEARD_RETRY_FACTOR = 3
 
 
 class LocalProtocolError(BcacaMavError, RuntimeError):
@@ -208,6 +216,7 @@ class _Transfer:
         self._pending = None  # resent when the timer expires; None: just wait
         self._wait_s = timeout_s
         self._attempts = 0  # resends of the current message so far
+        self._heard_at = -math.inf  # when the vehicle last sent anything
         self._phase = ""
         self._seq: int | None = None
         # Answer-after-message round trip, smoothed, and its deviation; ``rtt`` carries
@@ -242,11 +251,18 @@ class _Transfer:
 
     def start(self, now: float) -> list:
         self._fire(self._start_trigger)
+        self._heard_at = now
         return self._on_start(now)
+
+    def heard(self, now: float) -> None:
+        """The vehicle sent something (a heartbeat, telemetry): it is still there, and
+        a loss is the link's. Harmless at any time."""
+        self._heard_at = max(self._heard_at, now)
 
     def receive(self, msg, now: float) -> list:
         if self.state not in _ACTIVE:
             raise LocalProtocolError(f"{self._what}: receive() in state {self.state.name}")
+        self.heard(now)
         handler = self._handlers.get(msg.get_type())
         if handler is None:
             return []
@@ -259,13 +275,19 @@ class _Transfer:
         if self._deadline is None or now < self._deadline or self.state not in _ACTIVE:
             return []
         wait_s, counts = self._retry_wait()
-        if counts and self._attempts >= self.retries:
+        if counts and self._attempts >= self.retries and self._vehicle_gone(now):
             return self._give_up(now)
         self._fire(Trigger.RETRY)
         self._attempts += counts
         self._deadline = now + wait_s
         log.debug("%s: resend %d/%d (%s)", self._what, self._attempts, self.retries, self._phase)
         return [] if self._pending is None else self._resend(now)
+
+    def _vehicle_gone(self, now: float) -> bool:
+        """Every retry used: give up if nothing at all came from the vehicle while they
+        went out, or if it keeps sending but never answers (far more retries)."""
+        silent = now - self._heard_at >= self.retries * self._wait_s
+        return silent or self._attempts >= self.retries * HEARD_RETRY_FACTOR
 
     def cancel(self, now: float) -> list:
         """Stop; tells the vehicle (MISSION_ACK OPERATION_CANCELLED) when it has a say."""

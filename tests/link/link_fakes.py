@@ -187,11 +187,16 @@ class Link:
     clock until the ground-station machine finishes (or ``until_s``).
     """
 
-    def __init__(self, gcs, vehicle, *, latency_s: float = 0.002, fault: Fault = no_faults):
+    def __init__(self, gcs, vehicle, *, latency_s: float = 0.002, fault: Fault = no_faults,
+                 heartbeat_s: float | None = None):
         self.gcs = gcs
         self.vehicle = vehicle
         self.latency_s = latency_s
         self.fault = fault
+        # The vehicle's HEARTBEAT period (None: none); the ground station is told it
+        # heard the vehicle (gcs.heard), as the bridge does for any of its messages.
+        self.heartbeat_s = heartbeat_s
+        self._next_heartbeat = heartbeat_s
         self.now = 0.0
         self.sent = {"up": 0, "down": 0}
         self.log: list[tuple[float, str, str]] = []
@@ -216,17 +221,22 @@ class Link:
     def run(self, until_s: float = 60.0):
         self.send("up", self.gcs.start(self.now))
         while not self.gcs.finished and self.now < until_s:
-            times = [t for t in (self.gcs.deadline, self.vehicle.deadline) if t is not None]
+            times = [t for t in (self.gcs.deadline, self.vehicle.deadline, self._next_heartbeat) if t is not None]
             if self._heap:
                 times.append(self._heap[0][0])
             if not times:
                 break
             self.now = max(self.now, min(times))
+            if self._next_heartbeat is not None and self.now >= self._next_heartbeat:
+                self._next_heartbeat += self.heartbeat_s
+                self.send("down", [mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3)])
             while self._heap and self._heap[0][0] <= self.now and not self.gcs.finished:
                 _, _, direction, data = heapq.heappop(self._heap)
                 for msg in self._parser[direction].parse_buffer(data) or []:
                     if direction == "up":
                         self.send("down", self.vehicle.receive(msg, self.now))
+                    elif msg.get_type() == "HEARTBEAT":
+                        self.gcs.heard(self.now)
                     elif not self.gcs.finished:
                         self.send("up", self.gcs.receive(msg, self.now))
             if not self.gcs.finished:

@@ -746,3 +746,68 @@ def test_an_item_sent_behind_others_does_not_measure_the_round_trip():
     assert up.receive(request(4), burst + 0.002) == []  # the vehicle took 3, asks for 4 (already sent)
     up.receive(request(5), burst + 0.030)  # answer to 4, which waited behind 3: not a sample
     assert up.rtt == before
+
+
+# -- retrying while the vehicle is still there --------------------------------------
+
+
+def _resend_until_finished(machine, step_s, heard_every_s=None, limit_s=60.0):
+    """Advance the clock by step_s until the machine ends; report the vehicle heard
+    (a heartbeat) every heard_every_s. The resends sent, and when it ended."""
+    t, sent, next_heard = 0.0, [], heard_every_s
+    while not machine.finished and t < limit_s:
+        t = round(t + step_s, 6)
+        if next_heard is not None and t >= next_heard:
+            machine.heard(t)
+            next_heard += heard_every_s
+        sent += machine.poll(t)
+    return sent, t
+
+
+def test_upload_keeps_resending_an_item_while_the_vehicle_is_heard():
+    up = uploader(3, retries=5)
+    up.start(0.0)
+    up.receive(request(0), 0.0)
+    sent, ended_s = _resend_until_finished(up, 0.25, heard_every_s=1.0)
+    # A silent vehicle is given up on after 5 resends; one that heartbeats gets three times that.
+    assert types(sent).count("MISSION_ITEM_INT") == 5 * 3
+    assert failed(up).result is MissionResult.TIMEOUT
+
+
+def test_upload_gives_up_as_the_spec_says_when_nothing_is_heard():
+    up = uploader(3, retries=5)
+    up.start(0.0)
+    up.receive(request(0), 0.0)
+    sent, ended_s = _resend_until_finished(up, 0.25)
+    assert types(sent) == ["MISSION_ITEM_INT"] * 5 + ["MISSION_ACK"] and ended_s == 1.5
+
+
+def test_a_heartbeat_before_the_retries_run_out_keeps_the_count_exchange_going():
+    up = uploader(3, retries=2)
+    up.start(0.0)
+    sent, _ = _resend_until_finished(up, 0.5, heard_every_s=2.5)
+    assert types(sent).count("MISSION_COUNT") == 2 * 3
+
+
+class RadioFade:
+    """Every mission message towards the ground station is lost from 0.01 s to 2.0 s
+    (the heartbeats still get through): longer than five item timeouts."""
+
+    def __init__(self):
+        self.link = None
+
+    def __call__(self, direction, n, msg):
+        lost = direction == "down" and msg.get_type() != "HEARTBEAT" and 0.01 <= self.link.now < 2.0
+        return [] if lost else [0.0]
+
+
+@pytest.mark.parametrize("heartbeat_s", [0.5, None], ids=["heard", "silent"])
+def test_an_upload_outlasts_a_fade_while_the_vehicle_is_heard(heartbeat_s):
+    vehicle = FakeVehicle(retries=100)  # a patient vehicle: it keeps asking
+    fade = RadioFade()
+    link = fade.link = Link(uploader(6, retries=5), vehicle, fault=fade, heartbeat_s=heartbeat_s)
+    up = link.run(until_s=30.0)
+    if heartbeat_s is None:
+        assert failed(up).result is MissionResult.TIMEOUT  # nothing at all came: gone, as the spec says
+    else:
+        assert up.state is State.DONE and vehicle.stored[0] == list(mission(6))
