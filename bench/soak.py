@@ -2,7 +2,12 @@
 
     python bench/soak.py [--uploads 1000] [--seed 0] [--rates 0,5,10,20,30]
                          [--duplicate 5] [--reorder 5] [--delay-ms 1]
-                         [--jobs 5] [--split 2]
+                         [--jobs 5] [--split 2] [--fast-recovery] [--sitl]
+
+The bridge runs with its default settings (the spec's timeouts) unless
+--fast-recovery. With --sitl the vehicle is ArduCopter SITL (../shared/ardupilot,
+or $BCACA_ARDUPILOT_DIR; SPEEDUP 10): the relay stands in front of its SERIAL1
+(``--serial1 udpclient:127.0.0.1:PORT``) and the clean link is SERIAL0.
 
 The uploads are spread evenly over the drop rates; with --jobs the rates (cut
 into --split parts each) run side by side in worker processes, each part with
@@ -12,19 +17,26 @@ simulator (ArduPilot flavour, in its own process) and a fresh lossy relay
 forwarder) stand between the bridge and the vehicle; the relay drops,
 duplicates, reorders and delays packets in both directions.
 Each upload is a random plan: mission, fence or rally, 1 to 700 items, random
-contents within range. ``Bridge.upload_items`` sends it through the relay
-with read-back, as a user's upload does; then a second bridge, on a clean link
-straight to the simulator with another system id, downloads what the vehicle
-holds, and the upload is classified:
+contents within range, every field ArduCopter keeps in the form it keeps it
+(FirmwareProfile.sendable), so that what the vehicle must hold is known exactly.
+``Bridge.upload_items`` sends it through the relay with read-back, as a user's
+upload does (previous plan read first; a failure that leaves a mix restored);
+then a second bridge, on a clean link straight to the vehicle with another
+system id, downloads what the vehicle holds, and the upload is classified:
 
-- verified: the vehicle holds exactly the new items (and the bridge said so);
-- failed-clean: the bridge raised a named MissionTransferError and the vehicle
-  holds exactly the previous items;
-- corrupt: anything else; "silent" counts those among them where the bridge
-  said success.
+- verified: the vehicle holds the new items (and the bridge said so);
+- failed-and-previous-intact: the bridge raised UploadFailed, saying the
+  vehicle kept its previous plan, and it holds exactly that;
+- failed-and-restored: the failure left a mix, the bridge restored the
+  previous plan and said so, and the vehicle holds exactly that;
+- failed-but-landed: the bridge raised, saying the vehicle holds the new
+  plan, and it does (an ACK lost, nothing half-written);
+- corrupt: a failure that left anything else (a mix left behind, or the
+  bridge's account of it wrong);
+- silent: the bridge said success and the vehicle holds something else.
 
 Prints the machine and the parameters, then one Markdown table: per drop rate,
-uploads, verified, failed-clean, corrupt, silent, median and 95th-percentile
+uploads, each class, median and 95th-percentile
 upload time (the bridge's call, read-back included), and retries (mission
 messages sent again by either side, read-back included; counted by the relay
 before its own faults). Deterministic per seed in the plans and the relay's
@@ -37,7 +49,10 @@ import argparse
 import importlib.util
 import os
 import platform
+import signal
+import socket
 import statistics
+import subprocess
 import sys
 import threading
 import time
@@ -57,7 +72,11 @@ from lossy_relay import Faults, LossyRelay  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
 
 from bcaca_mav.errors import MissionTransferError  # noqa: E402
-from bcaca_mav.link.bridge import Bridge  # noqa: E402
+from bcaca_mav.link.bridge import Bridge, UploadFailed  # noqa: E402
+from bcaca_mav.link.firmware import ARDUCOPTER  # noqa: E402
+from bcaca_mav.link.recovery import Holding  # noqa: E402
+from bcaca_mav.link.results import MissionResult  # noqa: E402
+from bcaca_mav.link.verify import compare  # noqa: E402
 from bcaca_mav.mission.items import MissionItem, MissionType  # noqa: E402
 
 M = mavlink
@@ -67,7 +86,11 @@ VEHICLE_CAPACITY = 2000  # above MAX_ITEMS: every plan fits, so a failure is the
 # An upload that has not returned after this long is a hang.
 HANG_S = 600.0
 
-VERIFIED, FAILED_CLEAN, CORRUPT = "verified", "failed-clean", "corrupt"
+VERIFIED, INTACT, RESTORED, LANDED = "verified", "failed-and-previous-intact", "failed-and-restored", "failed-but-landed"
+CORRUPT, SILENT = "corrupt", "silent"
+CLASSES = (VERIFIED, INTACT, RESTORED, LANDED, CORRUPT, SILENT)
+#: What the vehicle keeps (the simulator's ArduPilot flavour and SITL are copters).
+PROFILE = ARDUCOPTER
 
 
 # -- random plans ------------------------------------------------------------------
@@ -86,14 +109,15 @@ _GLOBAL_FRAMES = (0, 3, 5, 6, 10, 11)
 _NAV = (M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_LOITER_UNLIM, M.MAV_CMD_NAV_LOITER_TURNS, M.MAV_CMD_NAV_LOITER_TIME,
         M.MAV_CMD_NAV_LAND, M.MAV_CMD_NAV_TAKEOFF, M.MAV_CMD_NAV_SPLINE_WAYPOINT)
 _DO = (M.MAV_CMD_DO_CHANGE_SPEED, M.MAV_CMD_CONDITION_DELAY, M.MAV_CMD_DO_SET_SERVO, M.MAV_CMD_NAV_RETURN_TO_LAUNCH,
-       M.MAV_CMD_DO_SET_ROI_NONE, M.MAV_CMD_DO_DIGICAM_CONTROL)
+       M.MAV_CMD_DO_SET_ROI_NONE, M.MAV_CMD_CONDITION_YAW)
 
 
 def _mission(rng: np.random.Generator, n: int) -> list[MissionItem]:
     items = [MissionItem(command=M.MAV_CMD_NAV_WAYPOINT, frame=0, x=round(HOME[0] * 1e7), y=round(HOME[1] * 1e7))]
     while len(items) < n:
         kind = rng.random()
-        params = [_f32(rng, -1000, 1000) for _ in range(4)]
+        # ArduPilot refuses a negative hold time or a uint16 out of range: 0-250 fits every kept field.
+        params = [_f32(rng, 0, 250) for _ in range(4)]
         if kind < 0.75:
             x, y, z = _position(rng)
             items.append(MissionItem(command=int(rng.choice(_NAV)), frame=int(rng.choice(_GLOBAL_FRAMES)),
@@ -135,11 +159,12 @@ def _rally(rng: np.random.Generator, n: int) -> list[MissionItem]:
 
 
 def random_plan(rng: np.random.Generator, max_items: int = MAX_ITEMS) -> tuple[MissionType, tuple[MissionItem, ...]]:
-    """A plan the vehicle must accept: a random type, 1 to max_items items (ArduPilot: seq 0 is home)."""
+    """A plan the vehicle must accept: a random type, 1 to max_items items (ArduPilot: seq 0 is home),
+    every kept field as the vehicle keeps it (dropped ones random)."""
     mission_type = MissionType(int(rng.integers(0, 3)))
     n = int(rng.integers(1, max_items + 1))
     make = {MissionType.MISSION: _mission, MissionType.FENCE: _fence, MissionType.RALLY: _rally}[mission_type]
-    return mission_type, tuple(make(rng, n))
+    return mission_type, tuple(PROFILE.sendable(mission_type, item) for item in make(rng, n))
 
 
 # -- classification ------------------------------------------------------------------
@@ -151,11 +176,16 @@ def _content(item: MissionItem) -> tuple:
 
 
 def same_plan(mission_type: MissionType, a: tuple[MissionItem, ...], b: tuple[MissionItem, ...]) -> bool:
-    """Exact equality, but for the mission's seq 0 (ArduPilot: home, the vehicle's own)."""
+    """Two read-backs of the vehicle are equal, but for the mission's seq 0 (ArduPilot: home, the vehicle's own)."""
     if len(a) != len(b):
         return False
     skip = 1 if mission_type is MissionType.MISSION else 0
     return all(_content(x) == _content(y) for x, y in zip(a[skip:], b[skip:]))
+
+
+def holds(mission_type: MissionType, sent, after) -> bool:
+    """The vehicle holds the upload as its firmware keeps it."""
+    return compare(sent, after, PROFILE, mission_type).matches
 
 
 @dataclass(frozen=True)
@@ -171,16 +201,22 @@ class Outcome:
 
 
 def classify(mission_type: MissionType, sent, before, after, error: BaseException | None) -> tuple[str, bool, str]:
-    holds_new = same_plan(mission_type, sent, after)
+    """(class, silent, detail) of one upload from what the vehicle holds before and after it."""
+    holds_new = holds(mission_type, sent, after)
     holds_old = same_plan(mission_type, before, after)
     if error is None:
         if holds_new:
             return VERIFIED, False, ""
-        return CORRUPT, True, f"bridge said success; vehicle holds {len(after)} items{' (the old ones)' if holds_old else ''}"
-    named = isinstance(error, MissionTransferError)
-    if named and holds_old:
-        return FAILED_CLEAN, False, f"{error.result.name}: {error}"
+        return SILENT, True, f"bridge said success; vehicle holds {len(after)} items{' (the old ones)' if holds_old else ''}"
     what = "the new items" if holds_new else "the old items" if holds_old else f"{len(after)} other items"
+    if isinstance(error, UploadFailed):
+        outcome = error.outcome
+        if holds_old and outcome.previous_intact:
+            return INTACT, False, f"{error.result.name}: {error}"
+        if holds_old and outcome.recovered and outcome.action == "restored":
+            return RESTORED, False, f"{error.result.name}: {error}"
+        if holds_new and outcome.now.holding is Holding.NEW:
+            return LANDED, False, f"{error.result.name}: {error}"
     return CORRUPT, False, f"{type(error).__name__}: {error}; vehicle holds {what}"
 
 
@@ -193,7 +229,7 @@ class SoakOptions:
     reorder: float = 0.05
     delay_ms: float = 1.0
     reorder_hold_ms: tuple[float, float] = (5.0, 30.0)
-    fast_recovery: bool = True
+    fast_recovery: bool = False  # the bridge's default
     max_items: int = MAX_ITEMS
 
 
@@ -206,7 +242,18 @@ class RateResult:
         return sum(o.verdict == verdict for o in self.outcomes)
 
 
-Vehicle = Callable[[], AbstractContextManager[tuple[str, int]]]  # the vehicle's UDP address while it runs
+@dataclass(frozen=True)
+class Endpoint:
+    """Where a running vehicle is reached: ``relay_to`` the UDP address the relay forwards to
+    (None: the vehicle sends first, to the relay's ``relay_port``); ``clean_url`` a second,
+    fault-free link for the read-back that classifies."""
+
+    clean_url: str
+    relay_to: tuple[str, int] | None
+    relay_port: int = 0
+
+
+Vehicle = Callable[[], AbstractContextManager[Endpoint]]
 
 
 def _address(url: str) -> tuple[str, int]:
@@ -214,8 +261,13 @@ def _address(url: str) -> tuple[str, int]:
     return host, int(port)
 
 
+def _udp_endpoint(url: str) -> Endpoint:
+    address = _address(url)
+    return Endpoint(f"udpout:{address[0]}:{address[1]}", address)
+
+
 @contextmanager
-def simulator_process() -> Iterator[tuple[str, int]]:
+def simulator_process() -> Iterator[Endpoint]:
     """The simulator in its own process, so that it does not share the bridge's interpreter lock."""
     # By path: with bench/ on sys.path, bench/sim.py would shadow the sim package.
     spec = importlib.util.spec_from_file_location("bench_upload", ROOT / "bench" / "upload.py")
@@ -223,19 +275,64 @@ def simulator_process() -> Iterator[tuple[str, int]]:
     spec.loader.exec_module(upload)
     sim = upload.SimProcess()
     try:
-        yield _address(sim.connect_url)
+        yield _udp_endpoint(sim.connect_url)
     finally:
         sim.stop()
 
 
 @contextmanager
-def simulator_thread() -> Iterator[tuple[str, int]]:
+def simulator_thread() -> Iterator[Endpoint]:
     """The simulator on a thread of this process (quicker to start; for the test suite)."""
     from sim import Simulator, SimulatorConfig
 
     with Simulator(SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=HOME,
                                    max_items=VEHICLE_CAPACITY)) as sim:
-        yield sim.address
+        yield _udp_endpoint(f"udpout:{sim.address[0]}:{sim.address[1]}")
+
+
+ARDUPILOT_DIR = Path(os.environ.get("BCACA_ARDUPILOT_DIR", ROOT.parent / "shared" / "ardupilot"))
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextmanager
+def sitl_process(instance: int | None = None, speedup: float = 10.0) -> Iterator[Endpoint]:
+    """ArduCopter SITL with SERIAL1 sending UDP to the relay; SERIAL0 (TCP) is the clean link.
+    Waits until the vehicle takes uploads (it answers NO_SPACE for its first seconds)."""
+    if instance is None:
+        instance = int(os.environ.get("BCACA_SITL_FIRST_INSTANCE", "20"))
+    port = _free_udp_port()
+    env = dict(os.environ, SPEEDUP=f"{speedup:g}")
+    proc = subprocess.run(["bash", str(ARDUPILOT_DIR / "start.sh"), str(instance), "--serial1",
+                           f"udpclient:127.0.0.1:{port}"], env=env, capture_output=True, text=True, timeout=60)
+    if proc.returncode != 0:
+        raise RuntimeError(f"start.sh {instance} failed: {proc.stderr.strip()}")
+    pid = int(proc.stdout.strip().splitlines()[-1])
+    try:
+        clean_url = f"tcp:127.0.0.1:{5760 + 10 * instance}"
+        with Bridge.connect(clean_url, timeout_s=30.0, source_system=253) as probe:
+            wait_until_uploads_accepted(probe)
+        yield Endpoint(clean_url, None, port)
+    finally:
+        os.kill(pid, signal.SIGTERM)
+
+
+def wait_until_uploads_accepted(bridge: Bridge, timeout_s: float = 60.0) -> None:
+    """ArduPilot answers every MISSION_COUNT with NO_SPACE for about 2 s after boot: wait
+    until it takes one (an empty rally list: it changes nothing)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            bridge.upload_items(MissionType.RALLY, (), verify=False)
+            return
+        except MissionTransferError as err:
+            if err.result is not MissionResult.NO_SPACE or time.monotonic() > deadline:
+                raise
+            time.sleep(0.2)  # the vehicle's boot, not a transfer: nothing to wait on but time
 
 
 def _upload(bridge: Bridge, mission_type: MissionType, items) -> BaseException | None:
@@ -261,9 +358,9 @@ def soak_rate(drop: float, uploads: int, rng: np.random.Generator, options: Soak
     faults = Faults(drop=drop, duplicate=options.duplicate, reorder=options.reorder, delay_ms=options.delay_ms,
                     reorder_hold_ms=options.reorder_hold_ms)
     result = RateResult(drop)
-    with vehicle() as address, LossyRelay(address, up=faults, down=faults, seed=seed) as relay:
-        clean_url = f"udpout:{address[0]}:{address[1]}"
-        with Bridge.connect(clean_url, timeout_s=10.0, source_system=254) as clean, \
+    with vehicle() as end, LossyRelay(end.relay_to, up=faults, down=faults, seed=seed,
+                                      vehicle_port=end.relay_port) as relay:
+        with Bridge.connect(end.clean_url, timeout_s=10.0, source_system=254) as clean, \
                 Bridge.connect(relay.url, timeout_s=10.0, fast_recovery=options.fast_recovery) as lossy:
             held = {mt: clean.download_items(mt) for mt in MissionType}
             for _ in range(uploads):
@@ -315,7 +412,7 @@ class _Part:
 
 def _run_part(part: _Part) -> RateResult:
     def show(o: Outcome) -> None:
-        if part.verbose or o.verdict == CORRUPT:
+        if part.verbose or o.verdict in (CORRUPT, SILENT):
             print(describe(o), flush=True)
 
     rng = np.random.default_rng(part.seed)
@@ -358,16 +455,16 @@ def _percentile(values: list[float], q: float) -> float:
 
 
 def table(results: list[RateResult]) -> str:
-    head = ("| drop | uploads | verified | failed-clean | corrupt | silent | median s | p95 s | retries/upload |\n"
-            "|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n")
+    head = ("| drop | uploads | verified | failed, previous intact | failed, restored | failed, new landed | corrupt "
+            "| silent | median s | p95 s | retries/upload |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n")
     rows = []
     for r in results:
         times = [o.elapsed_s for o in r.outcomes]
         n = len(r.outcomes)
         verified = r.count(VERIFIED)
         rows.append(
-            f"| {100 * r.drop:g} % | {n} | {verified} ({100 * verified / max(n, 1):.0f} %) | {r.count(FAILED_CLEAN)} "
-            f"| {r.count(CORRUPT)} | {sum(o.silent for o in r.outcomes)} "
+            f"| {100 * r.drop:g} % | {n} | {verified} ({100 * verified / max(n, 1):.0f} %) | {r.count(INTACT)} "
+            f"| {r.count(RESTORED)} | {r.count(LANDED)} | {r.count(CORRUPT)} | {r.count(SILENT)} "
             f"| {statistics.median(times) if times else float('nan'):.2f} | {_percentile(times, 95):.2f} "
             f"| {statistics.fmean(o.retries for o in r.outcomes) if n else float('nan'):.1f} |"
         )
@@ -398,42 +495,44 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--reorder", type=float, default=5.0, help="reorder rate in %% each way (default 5)")
     p.add_argument("--delay-ms", type=float, default=1.0, help="one-way delay (default 1)")
     p.add_argument("--max-items", type=int, default=MAX_ITEMS, help=f"largest plan (default {MAX_ITEMS})")
-    p.add_argument("--spec-timing", action="store_true", help="the spec's fixed timeouts instead of fast recovery")
+    p.add_argument("--fast-recovery", action="store_true", help="the bridge's fast recovery (default: its defaults)")
     p.add_argument("--in-process", action="store_true", help="run the simulator on a thread of this process")
+    p.add_argument("--sitl", action="store_true", help="ArduCopter SITL instead of the simulator (relay on its SERIAL1)")
     p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1: one rate after another)")
     p.add_argument("--split", type=int, default=1, help="with --jobs: cut each rate's uploads into this many parts")
     p.add_argument("-v", "--verbose", action="store_true", help="print every upload")
     args = p.parse_args(argv)
     options = SoakOptions(duplicate=args.duplicate / 100, reorder=args.reorder / 100, delay_ms=args.delay_ms,
-                          fast_recovery=not args.spec_timing, max_items=args.max_items)
+                          fast_recovery=args.fast_recovery, max_items=args.max_items)
     print(machine())
+    where = "simulator " + ("in this process" if args.in_process else "in its own process")
     print(f"uploads {args.uploads}, seed {args.seed}, drop rates {', '.join(f'{100 * r:g} %' for r in args.rates)}; "
           f"each way: duplicate {args.duplicate:g} %, reorder {args.reorder:g} % "
           f"(held {'-'.join(f'{v:g}' for v in options.reorder_hold_ms)} ms), "
           f"delay {args.delay_ms:g} ms; plans 1-{args.max_items} items, "
-          f"{'spec timing' if args.spec_timing else 'fast recovery'}; simulator "
-          f"{'in this process' if args.in_process else 'in its own process'}", flush=True)
+          f"{'fast recovery' if args.fast_recovery else 'default timing'}; vehicle: "
+          f"{'ArduCopter SITL' if args.sitl else where}", flush=True)
     started = time.monotonic()
 
     def show(o: Outcome) -> None:
-        if args.verbose or o.verdict == CORRUPT:
+        if args.verbose or o.verdict in (CORRUPT, SILENT):
             print(describe(o), flush=True)
 
     def done(r: RateResult) -> None:
-        print(f"  drop {100 * r.drop:g} %: {len(r.outcomes)} uploads, {r.count(VERIFIED)} verified, "
-              f"{r.count(FAILED_CLEAN)} failed-clean, {r.count(CORRUPT)} corrupt "
+        counts = ", ".join(f"{r.count(c)} {c}" for c in CLASSES)
+        print(f"  drop {100 * r.drop:g} %: {len(r.outcomes)} uploads: {counts} "
               f"({time.monotonic() - started:.0f} s so far)", flush=True)
 
     if args.jobs > 1 or args.split > 1:
-        if args.in_process:
-            p.error("--in-process runs one rate after another; leave out --jobs and --split")
+        if args.in_process or args.sitl:
+            p.error("--in-process and --sitl run one rate after another; leave out --jobs and --split")
         results = soak_parallel(args.uploads, args.rates, args.seed, options, args.jobs, args.split, args.verbose, done)
     else:
-        results = soak(args.uploads, args.rates, args.seed, options,
-                       simulator_thread if args.in_process else simulator_process, show, done)
+        vehicle = sitl_process if args.sitl else simulator_thread if args.in_process else simulator_process
+        results = soak(args.uploads, args.rates, args.seed, options, vehicle, show, done)
     print(table(results), end="")
     print(f"wall time {time.monotonic() - started:.0f} s")
-    return 1 if any(r.count(CORRUPT) for r in results) else 0
+    return 1 if any(r.count(CORRUPT) or r.count(SILENT) for r in results) else 0
 
 
 if __name__ == "__main__":

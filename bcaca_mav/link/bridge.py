@@ -351,9 +351,11 @@ class Bridge:
             opaque_id = self._run(uploader, on_progress).opaque_id
         except MissionTransferError as err:
             got = self._read_quietly(mission_type)
-            if got is not None and err.result is MissionResult.TIMEOUT and uploader.sent_all:
-                # Only the final ACK may have gone missing (items sent ahead with fast
-                # recovery can complete an upload unasked): the read-back decides.
+            if got is not None and uploader.sent_all:
+                # Every item went out: only the final ACK may have gone missing (items sent
+                # ahead with fast recovery can complete an upload unasked; ArduPilot answers
+                # the resent last item with ERROR once it has stored them all): the
+                # read-back decides.
                 comparison = compare(items, got, self.profile, mission_type)
                 if comparison.matches:
                     log.warning("%s; the read-back matches the upload, so it did land", err)
@@ -724,7 +726,8 @@ class Bridge:
             action = "restored" if restore else "cleared"
             try:
                 if restore:
-                    self._run(self._uploader(mission_type, previous))
+                    items = tuple(self.profile.sendable(mission_type, item) for item in previous)
+                    self._run(self._uploader(mission_type, items))
                 else:
                     self._clear_type(mission_type)
             except MissionTransferError as exc:

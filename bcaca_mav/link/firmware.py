@@ -70,6 +70,8 @@ class Keep:
     store: Callable[[float], float]
     what: str = ""
     tolerance: float = 0.0
+    # A value as read back, as it must be sent again to be kept the same (None: as it is).
+    resend: Callable[[float], float] | None = None
 
 
 #: Kept as the float32 it was sent as.
@@ -80,6 +82,7 @@ WHOLE = Keep(lambda v: float(_wrap(_int(v), 16, False)), "whole numbers")
 U8 = Keep(lambda v: float(_wrap(_int(v), 8, False)), "whole numbers 0-255")
 I8 = Keep(lambda v: float(_wrap(_int(v), 8, True)), "whole numbers -128..127")
 U16 = Keep(lambda v: float(_wrap(_int(v), 16, False)), "whole numbers 0-65535")
+I16 = Keep(lambda v: float(_wrap(_int(v), 16, True)), "whole numbers -32768..32767")
 #: p1's low byte (LOITER_TURNS' turns).
 LOW_BYTE = Keep(lambda v: float(_int(v) & 0xFF), "whole numbers 0-255")
 #: A radius kept as its whole absolute value and a direction flag (loiter_ccw).
@@ -231,6 +234,17 @@ class FirmwareProfile:
         )
         return Stored(out, frozenset(dropped), tuple(notes))
 
+    def sendable(self, mission_type: MissionType, item: MissionItem) -> MissionItem:
+        """The item with every field this firmware keeps as it keeps it, in a form that
+        it keeps unchanged when sent again (to restore a plan read back from it, or to
+        make a plan whose read-back is predictable); dropped fields as they are."""
+        stored = self.stored(mission_type, item)
+        kept = {f"param{k}": getattr(stored.item, f"param{k}") for k in (1, 2, 3, 4) if f"param{k}" not in stored.dropped}
+        z_rule = self.types[MissionType(mission_type)].z
+        if "z" not in stored.dropped and z_rule is not None and z_rule.resend is not None:
+            kept["z"] = z_rule.resend(item.z)
+        return replace(item, **kept)
+
     def z_tolerance(self, mission_type: MissionType) -> float:
         """How far a read-back altitude may be from the prediction (within what is kept)."""
         z = self.types[MissionType(mission_type)].z
@@ -260,9 +274,17 @@ CENTIMETRES = Keep(
     # Anything within the kept centimetre is the same altitude: older builds give back
     # alt / 100.0f, and a vehicle that keeps the float is not wrong.
     tolerance=0.0099,
+    # Sent again as read back, 15.34 (1534 * 0.01f = 15.339999) would be kept as 15.33:
+    # the middle of its centimetre truncates back to it.
+    resend=lambda z: (round(z * 100) + math.copysign(0.5, z)) / 100 if math.isfinite(z) else z,
 )
 #: Rally points keep RallyLocation.alt, int16 metres (AP rally; SITL: 15.75 -> 15, -3.5 -> -3).
-WHOLE_METRES = Keep(lambda z: float(_int(z)), "whole metres", tolerance=0.99)
+WHOLE_METRES = Keep(
+    lambda z: float(_int(z)),
+    "whole metres",
+    tolerance=0.99,
+    resend=lambda z: round(z) + math.copysign(0.5, z) if math.isfinite(z) else z,
+)
 
 # The *_INT frames come back as their float twins, MAV_FRAME_MISSION as GLOBAL:
 # mission_cmd_to_mavlink_int writes GLOBAL or GLOBAL_RELATIVE_ALT from
@@ -311,6 +333,7 @@ ARDUCOPTER_MISSION: dict[int, Command] = {
     112: _ap_cmd("CONDITION_DELAY", (F32, DROP, DROP, DROP), location=False, names="delay|||"),
     114: _ap_cmd("CONDITION_DISTANCE", (F32, DROP, DROP, DROP), location=False, names="distance|||"),
     115: _ap_cmd("CONDITION_YAW", (F32, F32, I8, U8), location=False, names="angle|angular speed|direction|relative"),
+    177: _ap_cmd("DO_JUMP", (U16, I16, DROP, DROP), location=False, names="target|repeat count||", source="AP_Mission"),
     178: _ap_cmd("DO_CHANGE_SPEED", (U8, F32, F32, DROP), location=False, names="speed type|speed|throttle|"),
     179: _ap_cmd("DO_SET_HOME", (WHOLE, DROP, DROP, DROP), names="use current|||yaw"),
     181: _ap_cmd("DO_SET_RELAY", (U8, U8, DROP, DROP), location=False, names="instance|setting||"),

@@ -77,18 +77,23 @@ class _Direction:
 class LossyRelay:
     """A threaded UDP forwarder with faults each way; ``url`` is what the ground station connects to."""
 
-    def __init__(self, vehicle: tuple[str, int], *, up: Faults | None = None, down: Faults | None = None,
-                 seed: int | None = None) -> None:
-        if vehicle[0] != LOOPBACK:
+    def __init__(self, vehicle: tuple[str, int] | None, *, up: Faults | None = None, down: Faults | None = None,
+                 seed: int | None = None, vehicle_port: int = 0) -> None:
+        """``vehicle``: where the vehicle listens; None for a vehicle that sends first
+        (ArduPilot SITL's ``--serial1 udpclient:127.0.0.1:PORT``): the relay then listens
+        on ``vehicle_port`` and answers whoever sent to it last."""
+        if vehicle is not None and vehicle[0] != LOOPBACK:
             raise ValueError(f"the relay only forwards to {LOOPBACK}, got {vehicle[0]}")
-        self.vehicle = (vehicle[0], int(vehicle[1]))
+        self.vehicle = None if vehicle is None else (vehicle[0], int(vehicle[1]))
+        self._learn_vehicle = vehicle is None
         rng_up, rng_down = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
         self._up = _Direction(up or Faults(), rng_up)  # ground station -> vehicle
         self._down = _Direction(down or Faults(), rng_down)  # vehicle -> ground station
         self._gcs_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._veh_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._gcs_sock.bind((LOOPBACK, 0))
+        self._veh_sock.bind((LOOPBACK, vehicle_port))
         for s in (self._gcs_sock, self._veh_sock):
-            s.bind((LOOPBACK, 0))
             s.setblocking(False)
         self._gcs_addr: tuple[str, int] | None = None
         self._lock = threading.Lock()
@@ -171,7 +176,8 @@ class LossyRelay:
             if sock is self._gcs_sock:
                 self._gcs_addr = addr
                 direction = self._up
-            elif addr == self.vehicle:
+            elif addr == self.vehicle or self._learn_vehicle:
+                self.vehicle = addr
                 direction = self._down
             else:
                 continue  # only the vehicle may answer on the vehicle side
@@ -185,7 +191,7 @@ class LossyRelay:
     def _deliver(self, now: float) -> None:
         with self._lock:
             up, down = self._up.channel.deliver(now), self._down.channel.deliver(now)
-        sends = [(self._veh_sock, data, self.vehicle) for data in up]
+        sends = [(self._veh_sock, data, self.vehicle) for data in up] if self.vehicle is not None else []
         if self._gcs_addr is not None:
             sends += [(self._gcs_sock, data, self._gcs_addr) for data in down]
         for sock, data, addr in sends:

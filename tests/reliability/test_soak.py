@@ -33,7 +33,8 @@ def test_reduced_soak_is_never_corrupt_and_verified_up_to_20_percent() -> None:
                         options=soak.SoakOptions(max_items=20), vehicle=soak.simulator_thread)
     table = soak.table(results)
     for r in results:
-        assert r.count(soak.CORRUPT) == 0, table + "\n".join(o.detail for o in r.outcomes if o.detail)
+        bad = r.count(soak.CORRUPT) + r.count(soak.SILENT)
+        assert bad == 0, table + "\n".join(o.detail for o in r.outcomes if o.detail)
         if r.drop <= 0.2:
             assert r.count(soak.VERIFIED) == len(r.outcomes), table
     assert sum(o.retries for r in results for o in r.outcomes if r.drop > 0) > 0  # the link really was lossy
@@ -53,28 +54,50 @@ def test_random_plans_are_deterministic_per_seed_and_within_range() -> None:
                 assert it.param1 >= 3
 
 
-@pytest.mark.parametrize(
-    "error, after, verdict, silent",
-    [
-        (None, "new", soak.VERIFIED, False),
-        (None, "old", soak.CORRUPT, True),
-        ("named", "old", soak.FAILED_CLEAN, False),
-        ("named", "new", soak.CORRUPT, False),
-        ("named", "other", soak.CORRUPT, False),
-        ("other", "old", soak.CORRUPT, False),
-    ],
-    ids=["verified", "silent", "failed-clean", "failed-but-landed", "half-written", "unnamed-error"],
-)
-def test_classification(error, after, verdict, silent) -> None:
-    from bcaca_mav.errors import MissionTransferError
+OLD = (MissionItem(command=16, frame=0), MissionItem(command=16, frame=6, x=1, y=1, z=10.0))
+NEW = (MissionItem(command=16, frame=0), MissionItem(command=16, frame=6, x=2, y=2, z=10.0))
+
+
+def _failed(holding_now, action="", after=None):
+    from bcaca_mav.link.bridge import UploadFailed
+    from bcaca_mav.link.recovery import Classification, FailureOutcome, Holding
     from bcaca_mav.link.results import MissionResult
 
-    old = (MissionItem(command=16, frame=0), MissionItem(command=16, frame=6, x=1, y=1, z=10.0))
-    new = (MissionItem(command=16, frame=0), MissionItem(command=16, frame=6, x=2, y=2, z=10.0))
-    other = old[:1]
-    exc = {None: None, "named": MissionTransferError("x", result=MissionResult.TIMEOUT), "other": KeyError("x")}[error]
-    held = {"new": new, "old": old, "other": other}[after]
-    assert soak.classify(MissionType.MISSION, new, old, held, exc)[:2] == (verdict, silent)
+    now = Classification(Holding[holding_now], 2, first=1)
+    outcome = FailureOutcome(MissionType.MISSION, after or now, now, action)
+    return UploadFailed("x", result=MissionResult.TIMEOUT, mission_type=MissionType.MISSION, outcome=outcome)
+
+
+@pytest.mark.parametrize(
+    "error, after, verdict",
+    [
+        (None, "new", soak.VERIFIED),
+        (None, "old", soak.SILENT),
+        ("intact", "old", soak.INTACT),
+        ("restored", "old", soak.RESTORED),
+        ("landed", "new", soak.LANDED),
+        ("intact", "new", soak.CORRUPT),  # the bridge's account is wrong
+        ("mix-left", "other", soak.CORRUPT),
+        ("intact", "other", soak.CORRUPT),
+        ("unnamed", "old", soak.CORRUPT),
+    ],
+    ids=["verified", "silent", "previous-intact", "restored", "new-landed", "wrong-account", "mix-left",
+         "half-written", "unnamed-error"],
+)
+def test_classification(error, after, verdict) -> None:
+    from bcaca_mav.link.recovery import Classification, Holding
+
+    mix = Classification(Holding.MIX, 2, "item 1 from the new one", first=1)
+    exc = {
+        None: None,
+        "intact": _failed("PREVIOUS"),
+        "restored": _failed("PREVIOUS", "restored", after=mix),
+        "landed": _failed("NEW"),
+        "mix-left": _failed("MIX"),
+        "unnamed": KeyError("x"),
+    }[error]
+    held = {"new": NEW, "old": OLD, "other": OLD[:1]}[after]
+    assert soak.classify(MissionType.MISSION, NEW, OLD, held, exc)[0] == verdict
 
 
 def test_relay_drops_duplicates_and_counts_resends_each_way() -> None:
