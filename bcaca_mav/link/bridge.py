@@ -731,7 +731,8 @@ class Bridge:
                 else:
                     self._clear_type(mission_type)
             except MissionTransferError as exc:
-                log.warning("%s %s after a failed upload: %s", action.removesuffix("d") + "ing", mission_type.name.lower(), exc)
+                verb = "restoring" if restore else "clearing"
+                log.warning("%s the %s after a failed upload: %s", verb, mission_type.name.lower(), exc)
             now = self._classify(previous, sent, self._read_quietly(mission_type), mission_type)
         outcome = FailureOutcome(mission_type, after, now, action)
         return UploadFailed(

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import enum
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from bcaca_mav.link.firmware import GENERIC, FirmwareProfile, Stored
 from bcaca_mav.link.verify import compare, field_differences
@@ -95,7 +95,7 @@ def classify(
         item = got[seq]
         if seq < len(sent) and not field_differences(profile.stored(mission_type, sent[seq]), item, profile, mission_type):
             new.append(seq)
-        elif previous is not None and seq < len(previous) and _same_item(previous[seq], item, mission_type):
+        elif previous is not None and seq < len(previous) and _same_item(previous[seq], item, profile, mission_type):
             old.append(seq)
         else:
             neither.append(seq)
@@ -112,7 +112,7 @@ def _same_plan(a: Sequence[MissionItem], b: Sequence[MissionItem], profile: Firm
     if len(a) != len(b):
         return False
     first = 1 if profile.home_at_seq0 and mission_type is MissionType.MISSION else 0
-    return all(_same_item(x, y, mission_type) for x, y in list(zip(a, b))[first:])
+    return all(_same_item(x, y, profile, mission_type) for x, y in list(zip(a, b))[first:])
 
 
 @dataclass(frozen=True)
@@ -157,5 +157,7 @@ class FailureOutcome:
         return f"{first}; {verb} it failed: {self.now.describe(what)}"
 
 
-def _same_item(a: MissionItem, b: MissionItem, mission_type: MissionType) -> bool:
-    return not field_differences(Stored(a), b, GENERIC, mission_type)
+def _same_item(a: MissionItem, b: MissionItem, profile: FirmwareProfile, mission_type: MissionType) -> bool:
+    """``b`` is the item ``a`` read back earlier (and sent again, to restore it): every
+    field the same, altitudes within what the firmware keeps."""
+    return not field_differences(Stored(a), b, replace(GENERIC, types=profile.types), mission_type)

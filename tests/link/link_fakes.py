@@ -38,7 +38,14 @@ class FakeVehicle:
         retry_s: float = 0.25,
         retries: int = 5,
         capacity: int = 1000,
+        write_through: bool = False,
+        reject: Callable[[object], int | None] | None = None,
     ) -> None:
+        """``write_through``: store each item as it arrives, over the old list (ArduPilot's
+        AP_Mission), instead of replacing the list once complete; ``reject(msg)``: a
+        MAV_MISSION_RESULT ending the upload at that item, or None to take it."""
+        self.write_through = write_through
+        self.reject = reject
         self.legacy_requests = legacy_requests
         self.nack_out_of_sequence = nack_out_of_sequence
         self.ack_late_items_when_idle = ack_late_items_when_idle
@@ -71,6 +78,8 @@ class FakeVehicle:
                 return [self._ack(ACCEPTED, mt)]
             self._rx, self._rx_type, self._rx_count = [], mt, msg.count
             self._completed = None
+            if self.write_through:
+                self.stored[mt] = self.stored[mt][: msg.count]  # AP_Mission::truncate
             return self._request(now)
         if kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
             return self._on_item(msg, now)
@@ -135,6 +144,10 @@ class FakeVehicle:
             if self.nack_out_of_sequence:  # ArduPilot
                 out.append(self._ack(mavlink.MAV_MISSION_INVALID_SEQUENCE, self._rx_type))
             return out + self._send_request(now)
+        refused = self.reject(msg) if self.reject is not None else None
+        if refused is not None:
+            self._rx, self._deadline = None, None
+            return [self._ack(refused, mt)]
         self._rx.append(
             MissionItem(
                 command=msg.command,
@@ -150,6 +163,13 @@ class FakeVehicle:
                 current=bool(msg.current),
             )
         )
+        if self.write_through:
+            held = list(self.stored[mt])
+            if msg.seq < len(held):
+                held[msg.seq] = self._rx[-1]
+            else:
+                held.append(self._rx[-1])
+            self.stored[mt] = held
         if len(self._rx) == self._rx_count:
             self.stored[mt], self._rx, self._deadline = self._rx, None, None
             self._completed = (mt, self._rx_count)
