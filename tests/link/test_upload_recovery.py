@@ -184,7 +184,8 @@ def test_outcome_lines():
     restored = FailureOutcome(MissionType.MISSION, mix, prev, "restored")
     assert restored.recovered and not restored.corrupt
     cleared = FailureOutcome(MissionType.MISSION, mix, empty, "cleared")
-    assert cleared.recovered and cleared.line().endswith("cleared it, read back: the vehicle still holds its previous mission (0 items)")
+    assert cleared.recovered
+    assert cleared.line().endswith("cleared it, read back: the vehicle still holds its previous mission (0 items)")
     assert FailureOutcome(MissionType.MISSION, mix, mix).corrupt
     unknown = Classification(Holding.UNKNOWN, detail="it could not be read back")
     assert FailureOutcome(MissionType.RALLY, unknown, unknown).corrupt
