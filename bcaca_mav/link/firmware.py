@@ -208,7 +208,7 @@ class FirmwareProfile:
             z = 0.0
         else:
             packed = rules.z.store(z)
-            if not _same(packed, z, rules.z.tolerance):
+            if math.isfinite(z) and abs(packed - f32(z)) > 1e-4:  # more than float error: a sub-unit part lost
                 notes.append(Note(item.command, "z", f"{self.name} keeps altitudes as {rules.z.what}"))
             z = packed
         autocontinue = item.autocontinue
