@@ -323,11 +323,11 @@ def sitl_process(instance: int | None = None, speedup: float = 10.0) -> Iterator
 
 def wait_until_uploads_accepted(bridge: Bridge, timeout_s: float = 60.0) -> None:
     """ArduPilot answers every MISSION_COUNT with NO_SPACE for about 2 s after boot: wait
-    until it takes one (an empty rally list: it changes nothing)."""
+    until it takes one (a mission of its home item alone)."""
     deadline = time.monotonic() + timeout_s
     while True:
         try:
-            bridge.upload_items(MissionType.RALLY, (), verify=False)
+            bridge.upload_items(MissionType.MISSION, (MissionItem(command=16, frame=0),), verify=False)
             return
         except MissionTransferError as err:
             if err.result is not MissionResult.NO_SPACE or time.monotonic() > deadline:

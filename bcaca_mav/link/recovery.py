@@ -43,16 +43,21 @@ class Classification:
     detail: str = ""  # for a mix: which items came from which plan
     first: int = 0  # the first item that is a plan's (1 where seq 0 is home)
 
+    @property
+    def items(self) -> int:
+        """The plan's items (home aside)."""
+        return max(0, self.held - self.first)
+
     def describe(self, what: str) -> str:
         if self.holding is Holding.PREVIOUS:
-            return f"the vehicle still holds its previous {what} ({self.held - self.first} items)"
+            return f"the vehicle still holds its previous {what} ({self.items} items)"
         if self.holding is Holding.NEW:
-            return f"the vehicle holds the new {what} ({self.held - self.first} items)"
+            return f"the vehicle holds the new {what} ({self.items} items)"
         if self.holding is Holding.UNKNOWN:
             return f"what {what} the vehicle holds is unknown ({self.detail})"
         if self.held <= self.first:
             return f"the vehicle holds no {what} items"
-        return f"the vehicle holds a mixed {what} of {self.held - self.first} items: {self.detail}"
+        return f"the vehicle holds a mixed {what} of {self.items} items: {self.detail}"
 
 
 def _items(seqs: Sequence[int]) -> str:
