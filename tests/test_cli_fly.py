@@ -18,7 +18,7 @@ def test_fly_without_connect_starts_the_simulator_and_reports(capsys: pytest.Cap
     assert "mission completed" in out
     assert "landed, disarmed" in out
     assert "stayed out of every obstacle cell" in out
-    assert "read back and identical" in out
+    assert "items match what the vehicle keeps" in out
 
 
 @pytest.fixture
@@ -31,7 +31,7 @@ def test_upload_download_clear_round_trip(vehicle: Simulator, tmp_path: Path,
                                           capsys: pytest.CaptureFixture[str]) -> None:
     url = vehicle.connect_url
     assert main(["upload", MISSION, "--connect", url, "--fence"]) == 0
-    assert "read back and identical" in capsys.readouterr().out
+    assert "items match what the vehicle keeps" in capsys.readouterr().out
     stored = vehicle.vehicle(1).mission()
     assert len(stored) > 3
     out_file = tmp_path / "back.plan"

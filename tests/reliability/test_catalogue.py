@@ -32,6 +32,7 @@ from scripted_vehicle import NEVER, Script, ScriptedVehicle
 from bcaca_mav.errors import MissionTransferError
 from bcaca_mav.link.bridge import READBACK_PATIENCE, Bridge
 from bcaca_mav.link.results import MissionResult
+from bcaca_mav.link.transfer import HEARD_RETRY_FACTOR
 from bcaca_mav.mission.items import MissionItem, MissionType
 
 M = mavlink
@@ -40,8 +41,9 @@ TESTS = Path(__file__).resolve().parents[1]
 # Short timeouts keep the catalogue fast; every budget below is derived from them.
 TIMEOUT_S, ITEM_TIMEOUT_S, RETRIES = 0.3, 0.1, 3
 OPTIONS = dict(transfer_timeout_s=TIMEOUT_S, item_timeout_s=ITEM_TIMEOUT_S, retries=RETRIES)
-COUNT_GIVE_UP_S = (RETRIES + 1) * TIMEOUT_S  # no answer to MISSION_COUNT / REQUEST_LIST at all
-ITEM_GIVE_UP_S = (RETRIES + 1) * ITEM_TIMEOUT_S  # no answer while items flow
+# The scripted vehicle heartbeats: a vehicle still heard is given HEARD_RETRY_FACTOR times the retries.
+COUNT_GIVE_UP_S = (RETRIES * HEARD_RETRY_FACTOR + 1) * TIMEOUT_S  # no answer to MISSION_COUNT / REQUEST_LIST at all
+ITEM_GIVE_UP_S = (RETRIES * HEARD_RETRY_FACTOR + 1) * ITEM_TIMEOUT_S  # no answer while items flow
 SLACK_S = 0.5  # scheduling on a shared 2-core machine
 
 

@@ -12,6 +12,7 @@ from bcaca_mav.link.bridge import READBACK_PATIENCE, Bridge
 from bcaca_mav.link.results import MissionResult
 from bcaca_mav.link.transfer import (
     DEFAULT_ITEM_TIMEOUT_S,
+    HEARD_RETRY_FACTOR,
     MIN_FAST_TIMEOUT_S,
     MissionDownloader,
     MissionUploader,
@@ -29,13 +30,16 @@ def _wp(param1: float) -> MissionItem:
 
 
 def test_read_back_accepts_a_hold_time_kept_as_sent() -> None:
-    """Soak, 0 % loss: an ArduPilot-flavoured vehicle that keeps a waypoint's param1 as sent
-    (the simulator, PX4) was reported as MISMATCH: only whole seconds were accepted."""
-    sent = _wp(-869.0885620117188)
-    assert item_differences(sent, _wp(-869.0885620117188), ardupilot=True) == []
-    assert item_differences(sent, _wp(-869.0), ardupilot=True) == []  # a copter's whole seconds
-    assert item_differences(sent, _wp(-868.0), ardupilot=True) == ["param1: -869.0885620117188 -> -868.0"]
-    assert item_differences(_wp(math.nan), _wp(math.nan), ardupilot=True) == []
+    """Soak, 0 % loss: a vehicle that keeps a waypoint's param1 as sent (PX4) was reported as
+    MISMATCH. Now each firmware's profile says what it keeps: ArduCopter whole seconds
+    (AP_Mission's uint16), PX4 the float."""
+    from bcaca_mav.link.firmware import PX4
+
+    sent = _wp(869.0885620117188)
+    assert item_differences(sent, _wp(869.0885620117188), profile=PX4) == []
+    assert item_differences(sent, _wp(869.0), ardupilot=True) == []  # a copter's whole seconds
+    assert item_differences(sent, _wp(868.0), ardupilot=True) == ["param1: 869.0 -> 868.0"]
+    assert item_differences(_wp(math.nan), _wp(math.nan), profile=PX4) == []
 
 
 def _count(n: int):
@@ -88,7 +92,9 @@ def test_the_round_trip_carries_over_to_the_next_transfer() -> None:
 def test_read_back_after_an_accepted_upload_is_more_patient_than_a_download() -> None:
     """An accepted upload whose read-back timed out left the user told "failed" while the
     vehicle held the new items; the read-back now gets READBACK_PATIENCE times the retries."""
-    lost = OPTIONS["retries"] + 2  # more than a download tolerates, fewer than a read-back
+    # More than a download tolerates (the vehicle heartbeats: HEARD_RETRY_FACTOR times its
+    # retries), fewer than a read-back.
+    lost = OPTIONS["retries"] * HEARD_RETRY_FACTOR + 2
     assert lost <= OPTIONS["retries"] * READBACK_PATIENCE
     items = [_wp(0), _wp(1), _wp(2)]
     with ScriptedVehicle(Script(ignore_reads={1: lost})) as vehicle, \
