@@ -118,3 +118,25 @@ def test_fly_the_mission_and_monitor_it(firmware):
     assert len(report.waypoints_reached) == 4
     assert 60 < report.distance_m < 200
     assert any(type(e).__name__ == "ItemReached" for e in events)
+
+
+def test_target_system_picks_one_vehicle_of_several_on_the_link():
+    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=HOME, vehicles=3)
+    with sim.Simulator(cfg) as s:
+        with Bridge.connect(s.connect_url, timeout_s=10, target_system=2, target_component=1) as b:
+            assert (b.target_system, b.target_component) == (2, 1)
+            report = b.upload(ardupilot_mission(5))
+            assert report.verified and len(b.download_items(MissionType.MISSION)) == 5
+            b.clear(MissionType.MISSION)
+            b.upload(ardupilot_mission(4))
+        # Only vehicle 2 heard the upload and the clear; the others hold nothing.
+        assert len(s.vehicle(2).mission()) == len(ardupilot_mission(4).items) - 1  # home aside
+        assert s.vehicle(1).mission() == [] and s.vehicle(3).mission() == []
+
+
+def test_a_target_component_that_never_heartbeats_is_an_error():
+    from bcaca_mav.errors import LinkError
+
+    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=HOME)
+    with sim.Simulator(cfg) as s, pytest.raises(LinkError, match="component 42"):
+        Bridge.connect(s.connect_url, timeout_s=1.0, target_component=42)
