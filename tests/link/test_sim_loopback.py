@@ -130,7 +130,7 @@ def test_target_system_picks_one_vehicle_of_several_on_the_link():
             b.clear(MissionType.MISSION)
             b.upload(ardupilot_mission(4))
         # Only vehicle 2 heard the upload and the clear; the others hold nothing.
-        assert len(s.vehicle(2).mission()) == len(ardupilot_mission(4).items) - 1  # home aside
+        assert len(s.vehicle(2).mission()) == 4
         assert s.vehicle(1).mission() == [] and s.vehicle(3).mission() == []
 
 
