@@ -131,7 +131,7 @@ def test_target_system_picks_one_vehicle_of_several_on_the_link():
             b.upload(ardupilot_mission(4))
         # Only vehicle 2 heard the upload and the clear; the others hold nothing.
         assert len(s.vehicle(2).mission()) == 4
-        assert s.vehicle(1).mission() == [] and s.vehicle(3).mission() == []
+        assert len(s.vehicle(1).mission()) == len(s.vehicle(3).mission()) == 1  # their home alone
 
 
 def test_a_target_component_that_never_heartbeats_is_an_error():
