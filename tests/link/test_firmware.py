@@ -144,3 +144,10 @@ def test_profiles_by_heartbeat_and_by_mission_file():
     assert profile_for(3, 2) is ARDUCOPTER and profile_for(3, 1) is ARDUPLANE and profile_for(3, 20) is ARDUPLANE
     assert profile_for(12, 2) is PX4 and profile_for(0, 2) is GENERIC
     assert profile_for_vehicle("ardupilot", "plane") is ARDUPLANE and profile_for_vehicle("px4", "copter") is PX4
+
+
+def test_a_corrupted_acceptance_radius_is_caught_on_a_plane_and_noted_on_a_copter():
+    sent = MissionItem(command=16, frame=3, param2=30.0, x=1, y=1, z=50.0)
+    corrupted = dataclasses.replace(stored(ARDUPLANE, sent), param2=31.0)
+    assert item_differences(sent, corrupted, profile=ARDUPLANE) == ["param2: 30.0 -> 31.0"]
+    assert item_differences(sent, dataclasses.replace(stored(ARDUCOPTER, sent), param2=31.0), profile=ARDUCOPTER) == []

@@ -10,6 +10,7 @@ MAVLink 2 signing set up with SETUP_SIGNING; several instances at once.
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import subprocess
 import sys
 import threading
@@ -36,18 +37,16 @@ HOME = MissionItem(command=16, frame=0, x=LAT, y=LON, z=584.0)
 KEY = bytes(range(1, 33))
 
 
-def wait_ready(bridge: Bridge, timeout_s: float = 60.0) -> None:
-    """ArduPilot answers every MISSION_COUNT with NO_SPACE for about 2 s after boot ("Only
-    0 items"): wait until it takes one (a mission of its home item alone)."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        try:
-            bridge.upload_items(MissionType.MISSION, (MissionItem(command=16, frame=0),), verify=False)
-            return
-        except MissionTransferError as err:
-            if err.result is not MissionResult.NO_SPACE or time.monotonic() > deadline:
-                raise
-            time.sleep(0.2)  # the vehicle's boot: there is nothing to wait on but time
+def _load_soak():
+    spec = importlib.util.spec_from_file_location("bench_soak_for_sitl", REPO / "bench" / "soak.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+# ArduPilot answers every MISSION_COUNT with NO_SPACE for about 2 s after boot: wait until it takes one.
+wait_ready = _load_soak().wait_until_uploads_accepted
 
 
 @pytest.fixture(scope="module")
