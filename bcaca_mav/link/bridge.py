@@ -369,15 +369,7 @@ class Bridge:
             raise self._recover(err, mission_type, previous, items, None, on_failure) from None
         comparison = compare(items, got, self.profile, mission_type)
         if not comparison.matches:
-            diffs = comparison.differences
-            err = MissionTransferError(
-                f"{mission_type.name.lower()} read back differs from the upload ({len(diffs)} differences; first: {diffs[0]})",
-                result=MissionResult.MISMATCH,
-                mission_type=mission_type,
-                phase="verify",
-                stopped_at=_first_seq(diffs[0]),
-            )
-            raise self._recover(err, mission_type, previous, items, got, on_failure) from None
+            raise self._recover(_mismatch(comparison), mission_type, previous, items, got, on_failure) from None
         return opaque_id, comparison
 
     def verify(self, mission: Mission) -> dict[MissionType, Comparison]:
@@ -685,14 +677,7 @@ class Bridge:
         got = self.download_items(mission_type, patience=READBACK_PATIENCE)
         comparison = compare(items, got, self.profile, mission_type)
         if not comparison.matches:
-            diffs = comparison.differences
-            raise MissionTransferError(
-                f"{mission_type.name.lower()} read back differs from the upload ({len(diffs)} differences; first: {diffs[0]})",
-                result=MissionResult.MISMATCH,
-                mission_type=mission_type,
-                phase="verify",
-                stopped_at=_first_seq(diffs[0]),
-            )
+            raise _mismatch(comparison)
         return comparison
 
     def _read_quietly(self, mission_type: MissionType) -> tuple[MissionItem, ...] | None:
@@ -782,6 +767,18 @@ def _home_item(mission: Mission) -> MissionItem:
     else:
         lat = lon = alt = 0.0
     return MissionItem(command=16, frame=0, x=round(lat * 1e7), y=round(lon * 1e7), z=alt)
+
+
+def _mismatch(comparison: Comparison) -> MissionTransferError:
+    diffs = comparison.differences
+    return MissionTransferError(
+        f"{comparison.mission_type.name.lower()} read back differs from the upload "
+        f"({len(diffs)} differences; first: {diffs[0]})",
+        result=MissionResult.MISMATCH,
+        mission_type=comparison.mission_type,
+        phase="verify",
+        stopped_at=_first_seq(diffs[0]),
+    )
 
 
 def _first_seq(diff: str) -> int | None:
