@@ -412,7 +412,7 @@ class _Part:
 
 def _run_part(part: _Part) -> RateResult:
     def show(o: Outcome) -> None:
-        if part.verbose or o.verdict in (CORRUPT, SILENT):
+        if part.verbose or o.verdict != VERIFIED:
             print(describe(o), flush=True)
 
     rng = np.random.default_rng(part.seed)
@@ -515,7 +515,7 @@ def main(argv: list[str] | None = None) -> int:
     started = time.monotonic()
 
     def show(o: Outcome) -> None:
-        if args.verbose or o.verdict in (CORRUPT, SILENT):
+        if args.verbose or o.verdict != VERIFIED:
             print(describe(o), flush=True)
 
     def done(r: RateResult) -> None:

@@ -77,6 +77,8 @@ TRANSFER_SPIN_S = 0.002
 # the retries: a silence then is the link's losses, not a vehicle gone, and giving
 # up early would leave the user not knowing what the vehicle holds.
 READBACK_PATIENCE = 4
+#: Uploads in all when the vehicle cancels one for its own timeouts (see _upload_attempts).
+UPLOAD_ATTEMPTS = 3
 _SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 _MISSION_MESSAGES = frozenset(
     {
@@ -346,10 +348,9 @@ class Bridge:
         """One type's upload between two read-backs: what the vehicle held before, and
         (after a failure) what it holds now."""
         previous = self._read_quietly(mission_type)
-        uploader = self._uploader(mission_type, items)
-        try:
-            opaque_id = self._run(uploader, on_progress).opaque_id
-        except MissionTransferError as err:
+        uploader, outcome = self._upload_attempts(mission_type, items, on_progress)
+        if isinstance(outcome, MissionTransferError):
+            err = outcome
             got = self._read_quietly(mission_type)
             if got is not None and uploader.sent_all:
                 # Every item went out: only the final ACK may have gone missing (items sent
@@ -361,6 +362,7 @@ class Bridge:
                     log.warning("%s; the read-back matches the upload, so it did land", err)
                     return 0, comparison
             raise self._recover(err, mission_type, previous, items, got, on_failure) from None
+        opaque_id = outcome
         if not verify:
             return opaque_id, None
         try:
@@ -371,6 +373,30 @@ class Bridge:
         if not comparison.matches:
             raise self._recover(_mismatch(comparison), mission_type, previous, items, got, on_failure) from None
         return opaque_id, comparison
+
+    def _upload_attempts(
+        self, mission_type: MissionType, items: tuple[MissionItem, ...], on_progress
+    ) -> tuple[MissionUploader, int | MissionTransferError]:
+        """The upload, started again when the vehicle cancelled it for its own timeouts:
+        on a lossy link a vehicle that gives up after a few re-requests of its own (the
+        spec's 5 at 250 ms) ends one large upload in several at 20 % loss, and it is still
+        there to take the next one. At most UPLOAD_ATTEMPTS in all. The last uploader,
+        and the vehicle's plan id or the last error."""
+        attempt = 1
+        while True:
+            uploader = self._uploader(mission_type, items)
+            try:
+                return uploader, self._run(uploader, on_progress).opaque_id
+            except MissionTransferError as err:
+                if err.result is not MissionResult.OPERATION_CANCELLED or attempt == UPLOAD_ATTEMPTS:
+                    return uploader, err
+            attempt += 1
+            log.info(
+                "%s upload cancelled by the vehicle; starting it again (%d of %d)",
+                mission_type.name.lower(),
+                attempt,
+                UPLOAD_ATTEMPTS,
+            )
 
     def verify(self, mission: Mission) -> dict[MissionType, Comparison]:
         """Read back each type the mission has and compare it with what the firmware
@@ -772,8 +798,7 @@ def _home_item(mission: Mission) -> MissionItem:
 def _mismatch(comparison: Comparison) -> MissionTransferError:
     diffs = comparison.differences
     return MissionTransferError(
-        f"{comparison.mission_type.name.lower()} read back differs from the upload "
-        f"({len(diffs)} differences; first: {diffs[0]})",
+        f"{comparison.mission_type.name.lower()} read back differs from the upload ({len(diffs)} differences; first: {diffs[0]})",
         result=MissionResult.MISMATCH,
         mission_type=comparison.mission_type,
         phase="verify",

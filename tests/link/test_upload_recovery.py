@@ -189,3 +189,38 @@ def test_outcome_lines():
     assert FailureOutcome(MissionType.MISSION, mix, mix).corrupt
     unknown = Classification(Holding.UNKNOWN, detail="it could not be read back")
     assert FailureOutcome(MissionType.RALLY, unknown, unknown).corrupt
+
+
+def test_an_upload_the_vehicle_cancelled_for_its_own_timeouts_is_started_again(ardupilot):
+    from bcaca_mav.link.bridge import UPLOAD_ATTEMPTS
+
+    cancels = []
+
+    def cancel_twice(msg):
+        if msg.seq == 3 and len(cancels) < 2:
+            cancels.append(msg.seq)
+            return mavlink.MAV_MISSION_OPERATION_CANCELLED  # as after its own re-requests ran out
+        return None
+
+    ardupilot.vehicle.reject = cancel_twice
+    with connect(ardupilot) as b:
+        assert b.upload(Mission(items=tuple(NEW), firmware=Firmware.ARDUPILOT)).verified
+    assert len(cancels) == 2 < UPLOAD_ATTEMPTS and ardupilot.vehicle.stored[0] == NEW
+
+
+def test_a_vehicle_that_always_cancels_is_given_up_on_and_restored(ardupilot):
+    from bcaca_mav.link.bridge import UPLOAD_ATTEMPTS
+
+    cancels = []
+
+    def cancel(msg):
+        if msg.seq == 3 and msg.x == NEW[3].x:
+            cancels.append(msg.seq)
+            return mavlink.MAV_MISSION_OPERATION_CANCELLED
+        return None
+
+    ardupilot.vehicle.reject = cancel
+    with connect(ardupilot) as b, pytest.raises(UploadFailed) as info:
+        b.upload_items(MissionType.MISSION, NEW)
+    assert len(cancels) == UPLOAD_ATTEMPTS and info.value.result is MissionResult.OPERATION_CANCELLED
+    assert info.value.outcome.recovered
