@@ -79,6 +79,7 @@ TRANSFER_SPIN_S = 0.002
 READBACK_PATIENCE = 4
 #: Uploads in all when the vehicle cancels one for its own timeouts (see _upload_attempts).
 UPLOAD_ATTEMPTS = 3
+_RESTARTABLE = frozenset({MissionResult.OPERATION_CANCELLED, MissionResult.ERROR})
 _SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 _MISSION_MESSAGES = frozenset(
     {
@@ -377,18 +378,20 @@ class Bridge:
     def _upload_attempts(
         self, mission_type: MissionType, items: tuple[MissionItem, ...], on_progress
     ) -> tuple[MissionUploader, int | MissionTransferError]:
-        """The upload, started again when the vehicle cancelled it for its own timeouts:
-        on a lossy link a vehicle that gives up after a few re-requests of its own (the
-        spec's 5 at 250 ms) ends one large upload in several at 20 % loss, and it is still
-        there to take the next one. At most UPLOAD_ATTEMPTS in all. The last uploader,
-        and the vehicle's plan id or the last error."""
+        """The upload, started again when the vehicle cancelled it for its own timeouts or
+        answered ERROR: on a lossy link a vehicle that gives up after a few re-requests of
+        its own (the spec's 5 at 250 ms) ends one large upload in several at 20 % loss,
+        and ArduPilot answers ERROR to a duplicated item that arrives once an upload is
+        over, which the next upload takes for its own end (SITL soak). The vehicle is still
+        there and lets the same ground station start again. At most UPLOAD_ATTEMPTS in
+        all. The last uploader, and the vehicle's plan id or the last error."""
         attempt = 1
         while True:
             uploader = self._uploader(mission_type, items)
             try:
                 return uploader, self._run(uploader, on_progress).opaque_id
             except MissionTransferError as err:
-                if err.result is not MissionResult.OPERATION_CANCELLED or attempt == UPLOAD_ATTEMPTS:
+                if err.result not in _RESTARTABLE or attempt == UPLOAD_ATTEMPTS:
                     return uploader, err
             attempt += 1
             log.info(
