@@ -191,7 +191,11 @@ def test_outcome_lines():
     assert FailureOutcome(MissionType.RALLY, unknown, unknown).corrupt
 
 
-def test_an_upload_the_vehicle_cancelled_for_its_own_timeouts_is_started_again(ardupilot):
+@pytest.mark.parametrize("result", [mavlink.MAV_MISSION_OPERATION_CANCELLED, mavlink.MAV_MISSION_ERROR],
+                         ids=["cancelled", "error"])
+def test_an_upload_the_vehicle_ended_on_its_own_is_started_again(ardupilot, result):
+    """OPERATION_CANCELLED after the vehicle's own re-requests ran out; ERROR as ArduPilot
+    answers a duplicated item of an earlier upload."""
     from bcaca_mav.link.bridge import UPLOAD_ATTEMPTS
 
     cancels = []
@@ -199,7 +203,7 @@ def test_an_upload_the_vehicle_cancelled_for_its_own_timeouts_is_started_again(a
     def cancel_twice(msg):
         if msg.seq == 3 and len(cancels) < 2:
             cancels.append(msg.seq)
-            return mavlink.MAV_MISSION_OPERATION_CANCELLED  # as after its own re-requests ran out
+            return result
         return None
 
     ardupilot.vehicle.reject = cancel_twice
