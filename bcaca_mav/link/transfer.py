@@ -25,12 +25,12 @@ as it was. What the vehicle does wrong never raises: it ends the transfer with a
 Timing follows the spec: a message that needs an answer is resent when no
 answer came within ``timeout_s`` (1.5 s) or, while items flow, ``item_timeout_s``
 (0.25 s). The transfer fails with TIMEOUT after ``retries`` (5) resends without
-an answer if nothing at all came from the vehicle while they went out (the
-caller reports every message of the vehicle with :meth:`heard`: heartbeats,
-telemetry); a vehicle that still sends something is given
-``HEARD_RETRY_FACTOR`` times the retries. On a lossy radio six losses in a row
+an answer if nothing at all came from the vehicle while they went out, nor for
+``LOST_AFTER_S`` (the caller reports every message of the vehicle with
+:meth:`heard`: heartbeats, telemetry); a vehicle that still sends something is
+given ``HEARD_RETRY_FACTOR`` times the retries. On a lossy radio six losses in a row
 are common enough (0.2 % of exchanges at 20 % loss each way) to end one upload
-in twelve; a vehicle that is gone is still given up on as the spec says.
+in twelve; a vehicle that is gone is still given up on within seconds.
 During an upload the vehicle asks for each item; we answer every
 request for an existing seq, in whatever order, repeated or not. A repeat of the
 same request within ``item_timeout_s / 4`` of our answer is taken as a link
@@ -71,6 +71,9 @@ FAST_TIMEOUT_JITTER_S = 0.002
 REPEATS_PER_RETRY = 4
 # How many times the retries a transfer keeps resending while the vehicle is heard.
 HEARD_RETRY_FACTOR = 3
+# A vehicle that sent nothing at all for this long (three of its 1 Hz heartbeats) is gone.
+# Shorter, a loaded machine or a burst of losses took a live vehicle for a lost one (soak).
+LOST_AFTER_S = 3.0
 
 
 class LocalProtocolError(BcacaMavError, RuntimeError):
@@ -286,7 +289,7 @@ class _Transfer:
     def _vehicle_gone(self, now: float) -> bool:
         """Every retry used: give up if nothing at all came from the vehicle while they
         went out, or if it keeps sending but never answers (far more retries)."""
-        silent = now - self._heard_at >= self.retries * self._wait_s
+        silent = now - self._heard_at >= max(self.retries * self._wait_s, LOST_AFTER_S)
         return silent or self._attempts >= self.retries * HEARD_RETRY_FACTOR
 
     def cancel(self, now: float) -> list:
@@ -715,6 +718,10 @@ class MissionDownloader(_Transfer):
         result = self._rejected(msg)
         if result in (MissionResult.ACCEPTED, MissionResult.INVALID_SEQUENCE):
             return []  # not an answer to anything we sent; the timer goes on
+        if result is MissionResult.ERROR and self.state is State.AWAIT_COUNT:
+            # ArduPilot answers MISSION_REQUEST_LIST with a count or DENIED only; an ERROR
+            # now is its answer to a duplicated item of the upload just finished (SITL soak).
+            return []
         return self._fail(
             result,
             f"{self._what} failed{self._where()}: the vehicle answered {result.name} ({result.describe()})",

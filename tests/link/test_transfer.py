@@ -19,6 +19,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from bcaca_mav.errors import MissionTransferError
 from bcaca_mav.link.results import MissionResult
 from bcaca_mav.link.transfer import (
+    LOST_AFTER_S,
     REPEATS_PER_RETRY,
     TRANSITIONS,
     Done,
@@ -444,7 +445,8 @@ def test_download_resends_request_and_times_out_eventually():
     while not down.finished:
         t += 0.25
         sent += down.poll(t)
-    assert types(sent) == ["MISSION_REQUEST_INT"] * 5 + ["MISSION_ACK"]
+    # The 5 retries, and on until the vehicle has been silent for LOST_AFTER_S (at 0.25 s each).
+    assert types(sent) == ["MISSION_REQUEST_INT"] * (round(LOST_AFTER_S / 0.25) - 1) + ["MISSION_ACK"]
     err = failed(down)
     assert (err.result, err.phase, err.stopped_at) == (MissionResult.TIMEOUT, "items", 0)
 
@@ -700,7 +702,7 @@ def test_fast_recovery_backs_off_and_keeps_the_spec_patience():
         up.poll(at)
         waits.append(at - last)
         last = at
-    assert waits == sorted(waits) and waits[-1] == pytest.approx(0.25)
+    assert all(b >= a - 1e-9 for a, b in zip(waits, waits[1:])) and waits[-1] == pytest.approx(0.25)
     assert sum(waits) > 5 * 0.25
     assert failed(up).result is MissionResult.TIMEOUT
 
@@ -774,12 +776,22 @@ def test_upload_keeps_resending_an_item_while_the_vehicle_is_heard():
     assert failed(up).result is MissionResult.TIMEOUT
 
 
-def test_upload_gives_up_as_the_spec_says_when_nothing_is_heard():
+def test_upload_gives_up_when_nothing_is_heard():
     up = uploader(3, retries=5)
     up.start(0.0)
     up.receive(request(0), 0.0)
     sent, ended_s = _resend_until_finished(up, 0.25)
-    assert types(sent) == ["MISSION_ITEM_INT"] * 5 + ["MISSION_ACK"] and ended_s == 1.5
+    # The spec's 5 retries ran out at 1.5 s; silent for LOST_AFTER_S, the vehicle is gone.
+    assert types(sent)[-1] == "MISSION_ACK" and ended_s == LOST_AFTER_S
+    assert types(sent).count("MISSION_ITEM_INT") == round(LOST_AFTER_S / 0.25) - 1
+
+
+def test_a_silent_vehicle_on_long_timeouts_is_given_up_on_after_the_retries():
+    up = uploader(3, retries=5, timeout_s=1.5, item_timeout_s=1.0)
+    up.start(0.0)
+    up.receive(request(0), 0.0)
+    sent, ended_s = _resend_until_finished(up, 1.0)
+    assert types(sent) == ["MISSION_ITEM_INT"] * 5 + ["MISSION_ACK"] and ended_s == 6.0
 
 
 def test_a_heartbeat_before_the_retries_run_out_keeps_the_count_exchange_going():
@@ -790,20 +802,21 @@ def test_a_heartbeat_before_the_retries_run_out_keeps_the_count_exchange_going()
 
 
 class RadioFade:
-    """Every mission message towards the ground station is lost from 0.01 s to 2.0 s
-    (the heartbeats still get through): longer than five item timeouts."""
+    """Every mission message towards the ground station is lost from 0.01 s to 3.3 s
+    (the heartbeats still get through): longer than five item timeouts, and than
+    LOST_AFTER_S."""
 
     def __init__(self):
         self.link = None
 
     def __call__(self, direction, n, msg):
-        lost = direction == "down" and msg.get_type() != "HEARTBEAT" and 0.01 <= self.link.now < 2.0
+        lost = direction == "down" and msg.get_type() != "HEARTBEAT" and 0.01 <= self.link.now < 3.3
         return [] if lost else [0.0]
 
 
 @pytest.mark.parametrize("heartbeat_s", [0.5, None], ids=["heard", "silent"])
 def test_an_upload_outlasts_a_fade_while_the_vehicle_is_heard(heartbeat_s):
-    vehicle = FakeVehicle(retries=100)  # a patient vehicle: it keeps asking
+    vehicle = FakeVehicle(retries=100, retry_s=0.1)  # a patient vehicle: it keeps asking
     fade = RadioFade()
     link = fade.link = Link(uploader(6, retries=5), vehicle, fault=fade, heartbeat_s=heartbeat_s)
     up = link.run(until_s=30.0)
@@ -811,3 +824,14 @@ def test_an_upload_outlasts_a_fade_while_the_vehicle_is_heard(heartbeat_s):
         assert failed(up).result is MissionResult.TIMEOUT  # nothing at all came: gone, as the spec says
     else:
         assert up.state is State.DONE and vehicle.stored[0] == list(mission(6))
+
+
+def test_download_takes_an_error_before_the_count_for_a_stale_one():
+    """ArduPilot answers a duplicated item of a finished upload with ERROR, which can
+    reach the read-back that follows; it never answers MISSION_REQUEST_LIST so."""
+    down = downloader()
+    down.start(0.0)
+    assert down.receive(ack(mavlink.MAV_MISSION_ERROR), 0.01) == [] and not down.finished
+    down.receive(count(1), 0.02)
+    down.receive(ack(mavlink.MAV_MISSION_ERROR), 0.03)  # asking for items, an ERROR is the vehicle's answer
+    assert failed(down).result is MissionResult.ERROR
