@@ -228,3 +228,32 @@ def test_a_vehicle_that_always_cancels_is_given_up_on_and_restored(ardupilot):
         b.upload_items(MissionType.MISSION, NEW)
     assert len(cancels) == UPLOAD_ATTEMPTS and info.value.result is MissionResult.OPERATION_CANCELLED
     assert info.value.outcome.recovered
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["upload", "x.plan", "--connect", "udpin:127.0.0.1:1", "--target-system", "0"], "--target-system"),
+        (["clear", "--connect", "udpin:127.0.0.1:1", "--target-component", "256"], "--target-component"),
+        (["fly", "m.yaml", "--on-failure", "retry"], "--on-failure"),
+    ],
+    ids=["system-0", "component-256", "on-failure"],
+)
+def test_bad_target_and_on_failure_arguments_are_one_line_errors(argv, words, capsys):
+    from bcaca_mav.cli import main
+
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert words in err and "\n" not in err
+
+
+def test_upload_prints_each_dropped_field_once(ardupilot, tmp_path, capsys):
+    from bcaca_mav.cli import main
+    from bcaca_mav.mission.formats.wpl import write_wpl
+
+    items = (HOME,) + tuple(dataclasses.replace(wp(i), param2=2.0) for i in range(1, 5))
+    written = write_wpl(Mission(items=items, firmware=Firmware.ARDUPILOT), tmp_path / "r.waypoints")
+    assert main(["upload", str(written[0]), "--connect", ardupilot.url]) == 0
+    out = capsys.readouterr().out
+    assert "read back: 4 items match what the vehicle keeps" in out
+    assert out.count("note: ArduCopter ignores the acceptance radius of NAV_WAYPOINT; WPNAV_RADIUS applies") == 1
