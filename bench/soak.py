@@ -362,7 +362,7 @@ def soak_rate(drop: float, uploads: int, rng: np.random.Generator, options: Soak
                                       vehicle_port=end.relay_port) as relay:
         with Bridge.connect(end.clean_url, timeout_s=10.0, source_system=254) as clean, \
                 Bridge.connect(relay.url, timeout_s=10.0, fast_recovery=options.fast_recovery) as lossy:
-            held = {mt: clean.download_items(mt) for mt in MissionType}
+            held = {mt: _download_when_free(clean, mt) for mt in MissionType}
             for _ in range(uploads):
                 mission_type, items = random_plan(rng, options.max_items)
                 relay.mark()
@@ -371,7 +371,7 @@ def soak_rate(drop: float, uploads: int, rng: np.random.Generator, options: Soak
                 elapsed_s = time.perf_counter() - t0
                 retries = relay.mark()
                 relay.drain()
-                after = clean.download_items(mission_type)
+                after = _download_when_free(clean, mission_type)
                 verdict, silent, detail = classify(mission_type, items, held[mission_type], after, error)
                 outcome = Outcome(drop, mission_type, len(items), verdict, silent, elapsed_s, retries, detail)
                 result.outcomes.append(outcome)
@@ -379,6 +379,20 @@ def soak_rate(drop: float, uploads: int, rng: np.random.Generator, options: Soak
                     on_outcome(outcome)
                 held[mission_type] = after
     return result
+
+
+def _download_when_free(clean: Bridge, mission_type: MissionType, timeout_s: float = 30.0) -> tuple[MissionItem, ...]:
+    """The clean link's read-back. ArduPilot DENIES it while it is receiving an upload: a
+    duplicated MISSION_COUNT that reaches it after the bridge's upload starts another one
+    (it lets the same ground station restart), which it cancels after its own timeout."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            return clean.download_items(mission_type)
+        except MissionTransferError as err:
+            if err.result is not MissionResult.DENIED or time.monotonic() > deadline:
+                raise
+            time.sleep(0.2)  # the vehicle's own timer: nothing to wait on but time
 
 
 def _shares(total: int, parts: int) -> list[int]:
