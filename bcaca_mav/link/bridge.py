@@ -79,6 +79,8 @@ TRANSFER_SPIN_S = 0.002
 READBACK_PATIENCE = 4
 #: Uploads in all when the vehicle cancels one for its own timeouts (see _upload_attempts).
 UPLOAD_ATTEMPTS = 3
+#: Between read-backs a busy vehicle denied (its own timer runs; nothing to wait on but time).
+DENIED_WAIT_S = 0.2
 _RESTARTABLE = frozenset({MissionResult.OPERATION_CANCELLED, MissionResult.ERROR})
 _SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 _MISSION_MESSAGES = frozenset(
@@ -413,12 +415,28 @@ class Bridge:
         on_progress: Callable[[TransferProgress], None] | None = None,
         patience: int = 1,
     ) -> tuple[MissionItem, ...]:
-        """The vehicle's items of one type. ``patience`` multiplies the retries."""
+        """The vehicle's items of one type. ``patience`` multiplies the retries; above 1
+        a DENIED (the vehicle busy with an upload: ArduPilot restarts one for a duplicated
+        MISSION_COUNT that arrives late, and cancels it after its own timeout) is waited
+        out for as long as the spec's retries would last."""
         options = {**self.transfer_options, "retries": self.transfer_options["retries"] * patience}
-        downloader = MissionDownloader(
-            mission_type, self.target_system, self.target_component, fast_recovery=self.fast_recovery, rtt=self._rtt, **options
-        )
-        return self._run(downloader, on_progress).items
+        deadline = time.monotonic() + self.transfer_options["timeout_s"] * self.transfer_options["retries"]
+        while True:
+            downloader = MissionDownloader(
+                mission_type,
+                self.target_system,
+                self.target_component,
+                fast_recovery=self.fast_recovery,
+                rtt=self._rtt,
+                **options,
+            )
+            try:
+                return self._run(downloader, on_progress).items
+            except MissionTransferError as err:
+                if patience <= 1 or err.result is not MissionResult.DENIED or time.monotonic() > deadline:
+                    raise
+            log.info("%s read-back denied: the vehicle is busy; asking again", mission_type.name.lower())
+            time.sleep(DENIED_WAIT_S)
 
     def download(
         self,

@@ -14,6 +14,7 @@ from link_fakes import FakeVehicle, wp
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from test_bridge import UdpVehicle, connect
 
+from bcaca_mav.errors import MissionTransferError
 from bcaca_mav.link.bridge import UploadFailed
 from bcaca_mav.link.firmware import ARDUCOPTER, PX4
 from bcaca_mav.link.recovery import Classification, FailureOutcome, Holding, classify
@@ -257,3 +258,23 @@ def test_upload_prints_each_dropped_field_once(ardupilot, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "read back: 4 items match what the vehicle keeps" in out
     assert out.count("note: ArduCopter ignores the acceptance radius of NAV_WAYPOINT; WPNAV_RADIUS applies") == 1
+
+
+def test_a_read_back_denied_by_a_busy_vehicle_is_asked_again(ardupilot):
+    denials = []
+    real = ardupilot.vehicle.receive
+
+    def busy_twice(msg, now):
+        if msg.get_type() == "MISSION_REQUEST_LIST" and len(denials) < 2:
+            denials.append(now)
+            return [mavlink.MAVLink_mission_ack_message(255, 190, mavlink.MAV_MISSION_DENIED, 0)]
+        return real(msg, now)
+
+    ardupilot.vehicle.receive = busy_twice
+    with connect(ardupilot) as b:
+        b.upload_items(MissionType.MISSION, NEW)  # the previous plan read after two DENIED
+        assert len(denials) == 2
+        denials.clear()
+        with pytest.raises(MissionTransferError):
+            b.download_items(MissionType.MISSION)  # a plain download says DENIED at once
+    assert ardupilot.vehicle.stored[0] == NEW
