@@ -207,8 +207,7 @@ class Link:
     clock until the ground-station machine finishes (or ``until_s``).
     """
 
-    def __init__(self, gcs, vehicle, *, latency_s: float = 0.002, fault: Fault = no_faults,
-                 heartbeat_s: float | None = None):
+    def __init__(self, gcs, vehicle, *, latency_s: float = 0.002, fault: Fault = no_faults, heartbeat_s: float | None = None):
         self.gcs = gcs
         self.vehicle = vehicle
         self.latency_s = latency_s

@@ -62,12 +62,23 @@ def test_the_copter_and_the_plane_keep_other_params_of_a_waypoint():
         (206, (3.7, 30.4, -2.6, 45.5), (3.7, 0, 254, 0)),
         (2000, (3.7, 30.4, -2.6, 45.5), (3, 30.4, 65534, 45)),
     ],
-    ids=["loiter-unlim", "loiter-turns", "loiter-time", "land", "land-ccw", "nav-delay", "condition-yaw",
-         "change-speed", "cam-trigg-dist", "image-start-capture"],
+    ids=[
+        "loiter-unlim",
+        "loiter-turns",
+        "loiter-time",
+        "land",
+        "land-ccw",
+        "nav-delay",
+        "condition-yaw",
+        "change-speed",
+        "cam-trigg-dist",
+        "image-start-capture",
+    ],
 )
 def test_arducopter_packs_params_as_sitl_gives_them_back(command, params, kept):
-    item = MissionItem(command=command, frame=6, param1=params[0], param2=params[1], param3=params[2], param4=params[3],
-                       x=WP.x, y=WP.y, z=5.0)
+    item = MissionItem(
+        command=command, frame=6, param1=params[0], param2=params[1], param3=params[2], param4=params[3], x=WP.x, y=WP.y, z=5.0
+    )
     got = stored(ARDUCOPTER, item)
     assert [got.param1, got.param2, got.param3, got.param4] == pytest.approx(kept, abs=1e-4)
 
@@ -123,8 +134,9 @@ def test_px4_yaw_comes_back_within_float_error():
 
 def test_sendable_items_read_back_as_sent():
     for command in ARDUCOPTER_MISSION:
-        item = MissionItem(command=command, frame=6, param1=3.7, param2=30.4, param3=-2.6, param4=45.5,
-                           x=WP.x, y=WP.y, z=15.339999198913574)
+        item = MissionItem(
+            command=command, frame=6, param1=3.7, param2=30.4, param3=-2.6, param4=45.5, x=WP.x, y=WP.y, z=15.339999198913574
+        )
         once = ARDUCOPTER.sendable(MISSION, item)
         twice = stored(ARDUCOPTER, once)
         assert item_differences(once, twice, profile=ARDUCOPTER) == []

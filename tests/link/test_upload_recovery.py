@@ -72,8 +72,9 @@ def test_a_mix_left_as_asked_is_said_to_be_one(ardupilot):
         b.upload_items(MissionType.MISSION, NEW, on_failure="leave")
     outcome = info.value.outcome
     assert outcome.corrupt and not outcome.action and outcome.now.holding is Holding.MIX
-    assert str(info.value).endswith("the vehicle holds a mixed mission of 9 items: "
-                                    "items 1-4 from the new one, items 5-9 from the previous one")
+    assert str(info.value).endswith(
+        "the vehicle holds a mixed mission of 9 items: items 1-4 from the new one, items 5-9 from the previous one"
+    )
     assert ardupilot.vehicle.stored[0][1:5] == NEW[1:5] and ardupilot.vehicle.stored[0][5:] == OLD[5:]
 
 
@@ -108,6 +109,7 @@ def test_a_failed_restore_is_reported_as_what_the_vehicle_holds(ardupilot):
 def test_a_mismatch_after_an_accepted_upload_is_restored_too(ardupilot):
     """The vehicle acknowledges, but holds another hold time: the read-back catches it
     (a field ArduCopter keeps) and the previous plan goes back."""
+
     def alter_once(items):
         ardupilot.alter = None
         return [dataclasses.replace(it, param1=7.0) if i == 3 else it for i, it in enumerate(items)]
@@ -192,8 +194,9 @@ def test_outcome_lines():
     assert FailureOutcome(MissionType.RALLY, unknown, unknown).corrupt
 
 
-@pytest.mark.parametrize("result", [mavlink.MAV_MISSION_OPERATION_CANCELLED, mavlink.MAV_MISSION_ERROR],
-                         ids=["cancelled", "error"])
+@pytest.mark.parametrize(
+    "result", [mavlink.MAV_MISSION_OPERATION_CANCELLED, mavlink.MAV_MISSION_ERROR], ids=["cancelled", "error"]
+)
 def test_an_upload_the_vehicle_ended_on_its_own_is_started_again(ardupilot, result):
     """OPERATION_CANCELLED after the vehicle's own re-requests ran out; ERROR as ArduPilot
     answers a duplicated item of an earlier upload."""

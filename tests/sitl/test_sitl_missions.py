@@ -66,22 +66,31 @@ def waypoints(n: int, alt_m: float = 30.0, dx: int = 1000) -> tuple[MissionItem,
 @pytest.mark.parametrize("frame", [6, 3, 2])
 def test_every_mission_row_reads_back_as_the_profile_predicts(copter, frame):
     params = dict(param1=3.7, param2=30.4, param3=-2.6, param4=45.5)
-    sent = (HOME,) + tuple(MissionItem(command=c, frame=frame, x=LAT + i, y=LON - i, z=12.345 + i, **params)
-                           for i, c in enumerate(ARDUCOPTER_MISSION) if c != 177)  # DO_JUMP needs a target
+    sent = (HOME,) + tuple(
+        MissionItem(command=c, frame=frame, x=LAT + i, y=LON - i, z=12.345 + i, **params)
+        for i, c in enumerate(ARDUCOPTER_MISSION)
+        if c != 177
+    )  # DO_JUMP needs a target
     copter.upload_items(MissionType.MISSION, sent, verify=False)
     got = copter.download_items(MissionType.MISSION)
-    wrong = [(s.command, ARDUCOPTER.stored(MissionType.MISSION, s).item, g) for s, g in zip(sent[1:], got[1:])
-             if ARDUCOPTER.stored(MissionType.MISSION, s).item != g]
+    wrong = [
+        (s.command, ARDUCOPTER.stored(MissionType.MISSION, s).item, g)
+        for s, g in zip(sent[1:], got[1:])
+        if ARDUCOPTER.stored(MissionType.MISSION, s).item != g
+    ]
     assert len(got) == len(sent) and wrong == []
 
 
 def test_fence_and_rally_rows_read_back_as_the_profile_predicts(copter):
-    fence = tuple(MissionItem(command=5001, frame=f, param1=4, param2=7, z=5.5, x=LAT + 1000 * i, y=LON)
-                  for i, f in enumerate((0, 5, 3, 6)))
+    fence = tuple(
+        MissionItem(command=5001, frame=f, param1=4, param2=7, z=5.5, x=LAT + 1000 * i, y=LON) for i, f in enumerate((0, 5, 3, 6))
+    )
     fence += tuple(MissionItem(command=5002, frame=6, param1=3, param3=1, x=LAT + 100 * i, y=LON + 50 * i) for i in range(3))
-    fence += (MissionItem(command=5003, frame=0, param1=50.5, x=LAT, y=LON),
-              MissionItem(command=5004, frame=0, param1=20.25, x=LAT, y=LON),
-              MissionItem(command=5000, frame=0, param1=1, x=LAT, y=LON, z=3.0))
+    fence += (
+        MissionItem(command=5003, frame=0, param1=50.5, x=LAT, y=LON),
+        MissionItem(command=5004, frame=0, param1=20.25, x=LAT, y=LON),
+        MissionItem(command=5000, frame=0, param1=1, x=LAT, y=LON, z=3.0),
+    )
     rally = tuple(MissionItem(command=5100, frame=f, param1=2, x=LAT, y=LON, z=z) for f, z in ((3, 15.75), (6, -3.5), (0, 12.0)))
     for mt, items in ((MissionType.FENCE, fence), (MissionType.RALLY, rally)):
         copter.upload_items(mt, items, verify=False)
@@ -94,8 +103,10 @@ def test_fence_and_rally_rows_read_back_as_the_profile_predicts(copter):
 
 
 def test_upload_verify_download_and_clear_every_type(copter):
-    fence = tuple(MissionItem(command=5001, frame=0, param1=4, x=LAT + d, y=LON + e)
-                  for d, e in ((0, 0), (5000, 0), (5000, 5000), (0, 5000)))
+    fence = tuple(
+        MissionItem(command=5001, frame=0, param1=4, x=LAT + d, y=LON + e)
+        for d, e in ((0, 0), (5000, 0), (5000, 5000), (0, 5000))
+    )
     rally = (MissionItem(command=5100, frame=3, x=LAT + 100, y=LON + 100, z=20.0),)
     plan = Mission(items=waypoints(6), fence=fence, rally=rally, firmware=Firmware.ARDUPILOT)
     report = copter.upload(plan)
@@ -129,8 +140,21 @@ def test_cli_upload_of_every_bundled_copter_mission(sitl, copter, name, capsys, 
 
 
 def test_python_dash_m_upload(sitl, copter):
-    proc = subprocess.run([sys.executable, "-m", "bcaca_mav", "upload", str(REPO / "missions" / COPTER_MISSIONS[0]),
-                           "--connect", sitl.serial1_url, "--fence"], capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "bcaca_mav",
+            "upload",
+            str(REPO / "missions" / COPTER_MISSIONS[0]),
+            "--connect",
+            sitl.serial1_url,
+            "--fence",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "fence" in proc.stdout and "match what the vehicle keeps" in proc.stdout
 
@@ -158,8 +182,9 @@ def _abandon_upload(url: str, items: tuple[MissionItem, ...], after: int) -> Non
             if sent == after:
                 break  # the vehicle has stored the last one and asks for the next: walk away
             it = items[sent]
-            conn.mav.mission_item_int_send(1, 1, sent, it.frame, it.command, 0, 1, it.param1, it.param2, it.param3,
-                                           it.param4, it.x, it.y, it.z, 0)
+            conn.mav.mission_item_int_send(
+                1, 1, sent, it.frame, it.command, 0, 1, it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z, 0
+            )
             sent += 1
     finally:
         conn.close()
@@ -217,8 +242,7 @@ def test_signing_set_up_with_setup_signing(sitl_factory):
     with Bridge.connect(vehicle.serial1_url, timeout_s=10.0, signing_key=KEY) as signed:
         signed.upload_items(MissionType.MISSION, waypoints(5))
         assert len(signed.download_items(MissionType.MISSION)) == 5
-    with Bridge.connect(vehicle.serial1_url, timeout_s=10.0, transfer_timeout_s=0.2, item_timeout_s=0.1,
-                        retries=1) as unsigned:
+    with Bridge.connect(vehicle.serial1_url, timeout_s=10.0, transfer_timeout_s=0.2, item_timeout_s=0.1, retries=1) as unsigned:
         with pytest.raises(MissionTransferError) as info:
             unsigned.download_items(MissionType.MISSION)
         assert info.value.result is MissionResult.TIMEOUT  # its requests are dropped unread
