@@ -16,7 +16,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from bcaca_mav.config import MissionConfig, load_mission
 from bcaca_mav.errors import ConfigError, NoPathError
 from bcaca_mav.geo import cell2geodetic, geodetic2cell
-from bcaca_mav.link.bridge import Bridge, FlightEvent, FlightReport, TransferProgress, UploadReport
+from bcaca_mav.link.bridge import Bridge, FlightEvent, FlightReport, OnFailure, TransferProgress, UploadReport
 from bcaca_mav.mission.build import build_mission, flight_plan
 from bcaca_mav.mission.formats.geojson import write_geojson
 from bcaca_mav.mission.formats.plan import write_plan
@@ -118,9 +118,12 @@ def mission_from_file(path: str | Path, *, fence: bool = False, planner: str | N
 
 
 def connect(url: str, *, timeout_s: float = 10.0, signing_key: str | None = None, baud: int = 57600,
-            fast_recovery: bool = False, allow_remote: bool = False) -> Bridge:
+            fast_recovery: bool = False, allow_remote: bool = False, target_system: int | None = None,
+            target_component: int | None = None) -> Bridge:
+    """``target_system`` / ``target_component`` pick one vehicle on a link that carries several."""
     return Bridge.connect(url, timeout_s=timeout_s, signing_key=signing_key, baud=baud,
-                          fast_recovery=fast_recovery, allow_remote=allow_remote)
+                          fast_recovery=fast_recovery, allow_remote=allow_remote,
+                          target_system=target_system, target_component=target_component)
 
 
 #: The bundled simulator's speed-up range (sim.SimulatorConfig checks the same).
@@ -191,6 +194,8 @@ def fly(config: MissionConfig, *, connect_url: str | None = None, fence: bool = 
         fast_recovery: bool = False, heartbeat_timeout_s: float = 10.0, baud: int = 57600,
         allow_remote: bool = False, arm_timeout_s: float = DEFAULT_ARM_TIMEOUT_S, verify: bool = True,
         on_upload: Callable[[TransferProgress], None] | None = None,
+        on_failure: OnFailure | str = OnFailure.RESTORE, target_system: int | None = None,
+        target_component: int | None = None,
         on_flight: Callable[[FlightEvent], None] | None = None,
         result: PlanResult | None = None, mission: Mission | None = None) -> FlyReport:
     """Plan -> build -> upload -> verify -> arm -> AUTO -> follow to the end.
@@ -200,7 +205,9 @@ def fly(config: MissionConfig, *, connect_url: str | None = None, fence: bool = 
     afterwards. ``result`` and ``mission`` skip planning and building when the
     caller has done them already. Arming waits up to ``arm_timeout_s`` for a
     vehicle that is not ready yet. ``on_flight`` gets the vehicle's STATUSTEXT
-    and the flight's events from the first arm attempt on."""
+    and the flight's events from the first arm attempt on. ``on_failure``: what a
+    failed upload that left a mixed mission on the vehicle turns into (restore,
+    clear, leave; see Bridge.upload)."""
     if result is None or mission is None:
         result, mission = build_from_config(config, fence=fence)
     assert config.geo is not None
@@ -211,9 +218,10 @@ def fly(config: MissionConfig, *, connect_url: str | None = None, fence: bool = 
         log.info("started the bundled simulator on %s at %gx", connect_url, speedup)
     try:
         with connect(connect_url, timeout_s=heartbeat_timeout_s, signing_key=signing_key, baud=baud,
-                     fast_recovery=fast_recovery, allow_remote=allow_remote) as bridge:
+                     fast_recovery=fast_recovery, allow_remote=allow_remote, target_system=target_system,
+                     target_component=target_component) as bridge:
             bridge.wait_until_booted()  # a vehicle just started takes no upload yet
-            upload = bridge.upload(mission, verify=verify, on_progress=on_upload)
+            upload = bridge.upload(mission, verify=verify, on_progress=on_upload, on_failure=on_failure)
             bridge.arm(armable_timeout_s=arm_timeout_s, on_event=on_flight)
             bridge.start_mission()
             flight = bridge.monitor(timeout_s=timeout_s, on_event=on_flight, mission=mission)

@@ -31,6 +31,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from bcaca_mav.errors import ConfigError, LinkError, MissionTransferError
 from bcaca_mav.link.command import CommandSender
 from bcaca_mav.link.connection import Beater, Codec, open_connection, wait_vehicle_heartbeat
+from bcaca_mav.link.firmware import Note, profile_for
 from bcaca_mav.link.monitor import (
     FenceBreach,
     FlightEvent,
@@ -42,9 +43,10 @@ from bcaca_mav.link.monitor import (
     Position,
     StatusText,
 )
+from bcaca_mav.link.recovery import Classification, FailureOutcome, Holding, OnFailure, classify
 from bcaca_mav.link.results import MissionResult
 from bcaca_mav.link.signing import SigningCounters, load_signing_key
-from bcaca_mav.link.telemetry import TelemetryProfile, profile_for
+from bcaca_mav.link.telemetry import TelemetryProfile, telemetry_profile_for
 from bcaca_mav.link.transfer import (
     DEFAULT_ITEM_TIMEOUT_S,
     DEFAULT_RETRIES,
@@ -58,7 +60,7 @@ from bcaca_mav.link.transfer import (
     SetCurrent,
 )
 from bcaca_mav.link.url import LinkUrl, parse_link_url
-from bcaca_mav.link.verify import mission_differences
+from bcaca_mav.link.verify import Comparison, compare
 from bcaca_mav.mission.items import Firmware, Mission, MissionItem, MissionType
 
 __all__ = [
@@ -71,11 +73,13 @@ __all__ = [
     "LandedState",
     "LinkUrl",
     "MissionCurrent",
+    "OnFailure",
     "Position",
     "SigningCounters",
     "StatusText",
     "TelemetryRequest",
     "TransferProgress",
+    "UploadFailed",
     "UploadReport",
     "load_signing_key",
     "parse_link_url",
@@ -90,6 +94,11 @@ TRANSFER_SPIN_S = 0.002
 # the retries: a silence then is the link's losses, not a vehicle gone, and giving
 # up early would leave the user not knowing what the vehicle holds.
 READBACK_PATIENCE = 4
+#: Uploads in all when the vehicle cancels one for its own timeouts (see _upload_attempts).
+UPLOAD_ATTEMPTS = 3
+#: Between read-backs a busy vehicle denied (its own timer runs; nothing to wait on but time).
+DENIED_WAIT_S = 0.2
+_RESTARTABLE = frozenset({MissionResult.OPERATION_CANCELLED, MissionResult.ERROR})
 _SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 #: How often arm() asks again while the vehicle is not ready (its PreArm checks fail).
 ARM_RETRY_S = 1.0
@@ -134,10 +143,36 @@ class TelemetryRequest:
 
 @dataclass(frozen=True)
 class UploadReport:
+    """What an upload did and what its read-back found.
+
+    ``verified`` is True only when every type was read back and matched what the
+    firmware keeps; ``compared`` counts the items compared per type and MAV_CMD
+    (home aside); ``notes`` are the fields the firmware drops or packs, once each."""
+
     counts: dict[MissionType, int]  # items uploaded per type
-    verified: bool  # read back and compared item by item
+    verified: bool
     elapsed_s: float
     opaque_ids: dict[MissionType, int] = field(default_factory=dict)
+    compared: dict[MissionType, dict[int, int]] = field(default_factory=dict)
+    differences: dict[MissionType, tuple[str, ...]] = field(default_factory=dict)
+    notes: tuple[Note, ...] = ()
+
+
+class UploadFailed(MissionTransferError):
+    """An upload failed; ``outcome`` says what the vehicle holds now and what the
+    bridge did about it (restored, cleared, or nothing)."""
+
+    def __init__(self, message, *, outcome: FailureOutcome, **kwargs) -> None:
+        super().__init__(message, **kwargs)
+        self.outcome = outcome
+
+
+def _unique_notes(groups) -> tuple[Note, ...]:
+    seen: dict[tuple[int, str], Note] = {}
+    for notes in groups:
+        for note in notes:
+            seen.setdefault((note.command, note.field), note)
+    return tuple(seen.values())
 
 
 class Bridge:
@@ -166,7 +201,9 @@ class Bridge:
         self.autopilot = heartbeat.autopilot
         self.vehicle_type = heartbeat.type
         self.firmware = Firmware.ARDUPILOT if heartbeat.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA else Firmware.PX4
-        self.home_at_seq0 = self.firmware is Firmware.ARDUPILOT
+        # What the vehicle keeps of each item, and whether seq 0 is its home.
+        self.profile = profile_for(heartbeat.autopilot, heartbeat.type)
+        self.home_at_seq0 = self.profile.home_at_seq0
         self.transfer_options = {
             "timeout_s": timeout_s,
             "item_timeout_s": item_timeout_s,
@@ -175,7 +212,7 @@ class Bridge:
         self._heartbeat = heartbeat
         self._rtt: tuple[float, float] | None = None  # measured by each transfer, reused by the next
         self._latest: dict[str, object] = {}
-        self.telemetry_profile: TelemetryProfile = profile_for(self.firmware)
+        self.telemetry_profile: TelemetryProfile = telemetry_profile_for(self.firmware)
         self.telemetry: TelemetryRequest | None = None  # set by request_telemetry()
         self._boot_s: float | None = None  # the vehicle's clock, from the last message that carried it
         # From arm() to the end of monitor(): the flight's messages become events,
@@ -201,6 +238,7 @@ class Bridge:
         source_system: int = 255,
         source_component: int = MAV_COMP_ID_MISSIONPLANNER,
         target_system: int | None = None,
+        target_component: int | None = None,
         signing_key: str | os.PathLike | bytes | None = None,
         baud: int = 57600,
         transfer_timeout_s: float = DEFAULT_TIMEOUT_S,
@@ -211,7 +249,8 @@ class Bridge:
     ) -> Bridge:
         """Open ``url`` and wait up to ``timeout_s`` for a vehicle's HEARTBEAT.
 
-        ``target_system`` picks one vehicle when several share the link.
+        ``target_system`` (and ``target_component``) pick one vehicle when several
+        share the link: every message goes to it, and only its answers are taken.
         ``signing_key`` (a key file's path, or 32 raw bytes) turns on MAVLink 2
         signing both ways: unsigned messages are then dropped. The transfer
         options are the mission protocol's timeouts and retries (spec defaults);
@@ -238,7 +277,7 @@ class Bridge:
         probe = Beater(conn, threading.Lock())
         probe.start()
         try:
-            heartbeat = wait_vehicle_heartbeat(conn, target_system, timeout_s, url)
+            heartbeat = _wait_target(conn, target_system, target_component, timeout_s, url)
         except BaseException:
             probe.stop()
             conn.close()
@@ -304,20 +343,35 @@ class Bridge:
         *,
         verify: bool = True,
         on_progress: Callable[[TransferProgress], None] | None = None,
+        on_failure: OnFailure | str = OnFailure.RESTORE,
     ) -> UploadReport:
         """Upload the mission (and its fence and rally points when it has them), then
-        read each back and compare item by item. Any failure or mismatch raises
-        MissionTransferError; it never passes silently."""
+        read each back and compare it with what the firmware keeps (see
+        bcaca_mav.link.firmware). Any failure or mismatch raises UploadFailed; it
+        never passes silently.
+
+        Before writing a type the bridge reads what the vehicle holds of it; after a
+        failure it reads again and says what the vehicle holds: the previous plan,
+        the new one, or a mix. A mix is restored to the previous plan
+        (``on_failure="restore"``), cleared (``"clear"``) or left (``"leave"``), and
+        that step is read back too (UploadFailed.outcome)."""
         started = time.monotonic()
+        on_failure = OnFailure(on_failure)
         plan = self._items_for_vehicle(mission)
-        opaque_ids = {mt: self._upload_type(mt, items, on_progress) for mt, items in plan.items()}
-        if verify:
-            self.verify(mission)
+        opaque_ids: dict[MissionType, int] = {}
+        comparisons: dict[MissionType, Comparison] = {}
+        for mt, items in plan.items():
+            opaque_ids[mt], comparison = self._upload_guarded(mt, items, on_progress, on_failure, verify)
+            if comparison is not None:
+                comparisons[mt] = comparison
         return UploadReport(
             counts={mt: len(items) for mt, items in plan.items()},
-            verified=verify,
+            verified=len(comparisons) == len(plan) and all(c.matches for c in comparisons.values()),
             elapsed_s=time.monotonic() - started,
             opaque_ids=opaque_ids,
+            compared={mt: dict(c.compared) for mt, c in comparisons.items()},
+            differences={mt: c.differences for mt, c in comparisons.items() if c.differences},
+            notes=_unique_notes(c.notes for c in comparisons.values()),
         )
 
     def upload_items(
@@ -327,39 +381,77 @@ class Bridge:
         *,
         verify: bool = True,
         on_progress: Callable[[TransferProgress], None] | None = None,
+        on_failure: OnFailure | str = OnFailure.RESTORE,
     ) -> int:
         """Upload one mission type's items as they are (seq 0 included: on ArduPilot it
         is home), then read them back and compare; the vehicle's opaque plan id (0 when
-        it has none). The other types on the vehicle are left alone."""
+        it has none). The other types on the vehicle are left alone. Failures as for
+        upload()."""
         mission_type = MissionType(mission_type)
-        items = tuple(items)
-        opaque_id = self._upload_type(mission_type, items, on_progress)
-        if verify:
-            self._verify(mission_type, items)
-        return opaque_id
+        return self._upload_guarded(mission_type, tuple(items), on_progress, OnFailure(on_failure), verify)[0]
 
-    def _upload_type(self, mission_type: MissionType, items: tuple[MissionItem, ...], on_progress) -> int:
-        uploader = MissionUploader(
-            items,
-            mission_type,
-            self.target_system,
-            self.target_component,
-            fast_recovery=self.fast_recovery,
-            rtt=self._rtt,
-            **self.transfer_options,
-        )
+    def _upload_guarded(
+        self, mission_type: MissionType, items: tuple[MissionItem, ...], on_progress, on_failure: OnFailure, verify: bool
+    ) -> tuple[int, Comparison | None]:
+        """One type's upload between two read-backs: what the vehicle held before, and
+        (after a failure) what it holds now."""
+        previous = self._read_quietly(mission_type)
+        uploader, outcome = self._upload_attempts(mission_type, items, on_progress)
+        if isinstance(outcome, MissionTransferError):
+            err = outcome
+            got = self._read_quietly(mission_type)
+            if got is not None and uploader.sent_all:
+                # Every item went out: only the final ACK may have gone missing (items sent
+                # ahead with fast recovery can complete an upload unasked; ArduPilot answers
+                # the resent last item with ERROR once it has stored them all): the
+                # read-back decides.
+                comparison = compare(items, got, self.profile, mission_type)
+                if comparison.matches:
+                    log.warning("%s; the read-back matches the upload, so it did land", err)
+                    return 0, comparison
+            raise self._recover(err, mission_type, previous, items, got, on_failure) from None
+        opaque_id = outcome
+        if not verify:
+            return opaque_id, None
         try:
-            return self._run(uploader, on_progress).opaque_id
+            got = self.download_items(mission_type, patience=READBACK_PATIENCE)
         except MissionTransferError as err:
-            if not (uploader.sent_all and self._upload_landed_anyway(err, items)):
-                raise self._explain_upload_failure(err) from None
-            return 0
+            raise self._recover(err, mission_type, previous, items, None, on_failure) from None
+        comparison = compare(items, got, self.profile, mission_type)
+        if not comparison.matches:
+            raise self._recover(_mismatch(comparison), mission_type, previous, items, got, on_failure) from None
+        return opaque_id, comparison
 
-    def verify(self, mission: Mission) -> None:
-        """Read back each type the mission has and compare item by item; a difference
-        raises MissionTransferError (result MISMATCH, phase "verify")."""
-        for mt, items in self._items_for_vehicle(mission).items():
-            self._verify(mt, items)
+    def _upload_attempts(
+        self, mission_type: MissionType, items: tuple[MissionItem, ...], on_progress
+    ) -> tuple[MissionUploader, int | MissionTransferError]:
+        """The upload, started again when the vehicle cancelled it for its own timeouts or
+        answered ERROR: on a lossy link a vehicle that gives up after a few re-requests of
+        its own (the spec's 5 at 250 ms) ends one large upload in several at 20 % loss,
+        and ArduPilot answers ERROR to a duplicated item that arrives once an upload is
+        over, which the next upload takes for its own end (SITL soak). The vehicle is still
+        there and lets the same ground station start again. At most UPLOAD_ATTEMPTS in
+        all. The last uploader, and the vehicle's plan id or the last error."""
+        attempt = 1
+        while True:
+            uploader = self._uploader(mission_type, items)
+            try:
+                return uploader, self._run(uploader, on_progress).opaque_id
+            except MissionTransferError as err:
+                if err.result not in _RESTARTABLE or attempt == UPLOAD_ATTEMPTS:
+                    return uploader, err
+            attempt += 1
+            log.info(
+                "%s upload cancelled by the vehicle; starting it again (%d of %d)",
+                mission_type.name.lower(),
+                attempt,
+                UPLOAD_ATTEMPTS,
+            )
+
+    def verify(self, mission: Mission) -> dict[MissionType, Comparison]:
+        """Read back each type the mission has and compare it with what the firmware
+        keeps; a difference raises MissionTransferError (result MISMATCH, phase "verify")."""
+        return {mt: self._verify(mt, items) for mt, items in self._items_for_vehicle(mission).items()}
 
     def download_items(
         self,
@@ -368,12 +460,28 @@ class Bridge:
         on_progress: Callable[[TransferProgress], None] | None = None,
         patience: int = 1,
     ) -> tuple[MissionItem, ...]:
-        """The vehicle's items of one type. ``patience`` multiplies the retries."""
+        """The vehicle's items of one type. ``patience`` multiplies the retries; above 1
+        a DENIED (the vehicle busy with an upload: ArduPilot restarts one for a duplicated
+        MISSION_COUNT that arrives late, and cancels it after its own timeout) is waited
+        out for as long as the spec's retries would last."""
         options = {**self.transfer_options, "retries": self.transfer_options["retries"] * patience}
-        downloader = MissionDownloader(
-            mission_type, self.target_system, self.target_component, fast_recovery=self.fast_recovery, rtt=self._rtt, **options
-        )
-        return self._run(downloader, on_progress).items
+        deadline = time.monotonic() + self.transfer_options["timeout_s"] * self.transfer_options["retries"]
+        while True:
+            downloader = MissionDownloader(
+                mission_type,
+                self.target_system,
+                self.target_component,
+                fast_recovery=self.fast_recovery,
+                rtt=self._rtt,
+                **options,
+            )
+            try:
+                return self._run(downloader, on_progress).items
+            except MissionTransferError as err:
+                if patience <= 1 or err.result is not MissionResult.DENIED or time.monotonic() > deadline:
+                    raise
+            log.info("%s read-back denied: the vehicle is busy; asking again", mission_type.name.lower())
+            time.sleep(DENIED_WAIT_S)
 
     def download(
         self,
@@ -403,23 +511,38 @@ class Bridge:
             home=home,
         )
 
-    def clear(self, mission_type: MissionType | None = None) -> None:
+    def clear(self, mission_type: MissionType | None = None, *, verify: bool = True) -> None:
         """Clear one mission type, or all three (None); a fence or rally type the
-        vehicle does not support counts as clear."""
+        vehicle does not support counts as clear. With ``verify`` each type is read
+        back: items left (home aside) raise MissionTransferError (phase "verify")."""
         for mt in MissionType if mission_type is None else (MissionType(mission_type),):
-            clearer = MissionClearer(
-                mt,
-                self.target_system,
-                self.target_component,
-                timeout_s=self.transfer_options["timeout_s"],
-                retries=self.transfer_options["retries"],
-            )
             try:
-                self._run(clearer)
+                self._clear_type(mt, verify=verify)
             except MissionTransferError as err:
                 unsupported = err.result is MissionResult.UNSUPPORTED
                 if mission_type is not None or mt is MissionType.MISSION or not unsupported:
                     raise
+
+    def _clear_type(self, mission_type: MissionType, *, verify: bool = False) -> None:
+        clearer = MissionClearer(
+            mission_type,
+            self.target_system,
+            self.target_component,
+            timeout_s=self.transfer_options["timeout_s"],
+            retries=self.transfer_options["retries"],
+        )
+        self._run(clearer)
+        if not verify:
+            return
+        left = len(self.download_items(mission_type, patience=READBACK_PATIENCE))
+        home = int(self.home_at_seq0 and mission_type is MissionType.MISSION)
+        if left > home:
+            raise MissionTransferError(
+                f"{mission_type.name.lower()} clear accepted, but the vehicle still holds {left - home} items",
+                result=MissionResult.MISMATCH,
+                mission_type=mission_type,
+                phase="verify",
+            )
 
     def set_current(self, seq: int) -> None:
         """Make mission item ``seq`` the current one (confirmed by MISSION_CURRENT)."""
@@ -738,6 +861,8 @@ class Bridge:
             self._observe(msg)
             if not machine.finished and self._addressed_to_us(msg):
                 self._send_all(machine.receive(msg, now))
+            elif msg.get_srcSystem() == self.target_system and hasattr(machine, "heard"):
+                machine.heard(now)  # the vehicle is still there: a silence is the link's losses
         if not machine.finished:
             self._send_all(machine.poll(now))
 
@@ -814,56 +939,92 @@ class Bridge:
             plan[MissionType.RALLY] = tuple(mission.rally)
         return plan
 
-    def _verify(self, mission_type: MissionType, items: Sequence[MissionItem]) -> None:
+    def _verify(self, mission_type: MissionType, items: Sequence[MissionItem]) -> Comparison:
         got = self.download_items(mission_type, patience=READBACK_PATIENCE)
-        diffs = mission_differences(items, got, ardupilot=self.home_at_seq0)
-        if diffs:
-            raise MissionTransferError(
-                f"{mission_type.name.lower()} read back differs from the upload ({len(diffs)} differences; first: {diffs[0]})",
-                result=MissionResult.MISMATCH,
-                mission_type=mission_type,
-                phase="verify",
-                stopped_at=_first_seq(diffs[0]),
-            )
+        comparison = compare(items, got, self.profile, mission_type)
+        if not comparison.matches:
+            raise _mismatch(comparison)
+        return comparison
 
-    def _upload_landed_anyway(self, err: MissionTransferError, items) -> bool:
-        """True when only the final ACK went missing and the vehicle holds the items
-        (the last ones may have gone out ahead of any request, with fast recovery)."""
-        if err.result is not MissionResult.TIMEOUT:
-            return False
+    def _read_quietly(self, mission_type: MissionType) -> tuple[MissionItem, ...] | None:
+        """The vehicle's items of one type, () for a type it does not support, None
+        when they cannot be read."""
         try:
-            got = self.download_items(err.mission_type, patience=READBACK_PATIENCE)
-        except MissionTransferError:
-            return False
-        if mission_differences(items, got, ardupilot=self.home_at_seq0):
-            return False
-        log.warning("%s; the read-back matches the upload, so it did land", err)
-        return True
+            return self.download_items(mission_type, patience=READBACK_PATIENCE)
+        except MissionTransferError as err:
+            if err.result is MissionResult.UNSUPPORTED and mission_type is not MissionType.MISSION:
+                return ()
+            log.info("reading the vehicle's %s failed: %s", mission_type.name.lower(), err)
+            return None
 
-    def _explain_upload_failure(self, err: MissionTransferError) -> MissionTransferError:
-        mt = err.mission_type
-        rejected = err.result.on_wire
-        if err.result is MissionResult.CANCELLED:
-            note = ""
-        elif rejected and not self.home_at_seq0:
-            note = "; per the protocol the vehicle keeps its previous items"
-        else:
-            note = self._what_the_vehicle_holds(mt)
-        return MissionTransferError(
-            f"{err}{note}",
+    def _recover(
+        self,
+        err: MissionTransferError,
+        mission_type: MissionType,
+        previous: tuple[MissionItem, ...] | None,
+        sent: tuple[MissionItem, ...],
+        got: tuple[MissionItem, ...] | None,
+        on_failure: OnFailure,
+    ) -> UploadFailed:
+        """Say what the vehicle holds after a failed upload and, for a mix, restore the
+        previous plan or clear it as asked, reading the result back."""
+        if got is None:
+            got = self._read_quietly(mission_type)
+        after = self._classify(previous, sent, got, mission_type)
+        now, action = after, ""
+        if after.holding is Holding.MIX and on_failure is not OnFailure.LEAVE:
+            restore = on_failure is OnFailure.RESTORE and previous is not None and len(previous) > after.first
+            action = "restored" if restore else "cleared"
+            try:
+                if restore:
+                    items = tuple(self.profile.sendable(mission_type, item) for item in previous)
+                    self._run(self._uploader(mission_type, items))
+                else:
+                    self._clear_type(mission_type)
+            except MissionTransferError as exc:
+                verb = "restoring" if restore else "clearing"
+                log.warning("%s the %s after a failed upload: %s", verb, mission_type.name.lower(), exc)
+            now = self._classify(previous, sent, self._read_quietly(mission_type), mission_type)
+        outcome = FailureOutcome(mission_type, after, now, action)
+        return UploadFailed(
+            f"{err}; {outcome.line()}",
             result=err.result,
-            mission_type=mt,
+            mission_type=mission_type,
             phase=err.phase,
             stopped_at=err.stopped_at,
+            outcome=outcome,
         )
 
-    def _what_the_vehicle_holds(self, mission_type: MissionType) -> str:
+    def _classify(self, previous, sent, got, mission_type: MissionType) -> Classification:
+        if got is None:
+            return Classification(Holding.UNKNOWN, detail="it could not be read back")
+        return classify(previous, sent, got, self.profile, mission_type)
+
+    def _uploader(self, mission_type: MissionType, items: Sequence[MissionItem]) -> MissionUploader:
+        return MissionUploader(
+            items,
+            mission_type,
+            self.target_system,
+            self.target_component,
+            fast_recovery=self.fast_recovery,
+            rtt=self._rtt,
+            **self.transfer_options,
+        )
+
+
+def _wait_target(conn, target_system: int | None, target_component: int | None, timeout_s: float, url: str):
+    """The first vehicle HEARTBEAT from the chosen system and component."""
+    deadline = time.monotonic() + timeout_s
+    while True:
         try:
-            got = self.download_items(mission_type)
-        except MissionTransferError as exc:
-            return f"; what the vehicle holds now is unknown ({exc.result.name} reading it back)"
-        atomic = "" if not self.home_at_seq0 else " (ArduPilot does not replace it atomically)"
-        return f"; the vehicle now holds {len(got)} {mission_type.name.lower()} items{atomic}"
+            heartbeat = wait_vehicle_heartbeat(conn, target_system, max(0.0, deadline - time.monotonic()), url)
+        except LinkError:
+            if target_component is None:
+                raise
+            who = f"system {target_system} " if target_system is not None else ""
+            raise LinkError(f"{url}: no HEARTBEAT from {who}component {target_component} within {timeout_s:g} s") from None
+        if target_component is None or heartbeat.get_srcComponent() == target_component:
+            return heartbeat
 
 
 def _command_name(command: int) -> str:
@@ -877,6 +1038,17 @@ def _home_item(mission: Mission) -> MissionItem:
     else:
         lat = lon = alt = 0.0
     return MissionItem(command=16, frame=0, x=round(lat * 1e7), y=round(lon * 1e7), z=alt)
+
+
+def _mismatch(comparison: Comparison) -> MissionTransferError:
+    diffs = comparison.differences
+    return MissionTransferError(
+        f"{comparison.mission_type.name.lower()} read back differs from the upload ({len(diffs)} differences; first: {diffs[0]})",
+        result=MissionResult.MISMATCH,
+        mission_type=comparison.mission_type,
+        phase="verify",
+        stopped_at=_first_seq(diffs[0]),
+    )
 
 
 def _first_seq(diff: str) -> int | None:

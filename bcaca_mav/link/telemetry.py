@@ -106,5 +106,5 @@ PROFILES: dict[Firmware, TelemetryProfile] = {
 }
 
 
-def profile_for(firmware: Firmware) -> TelemetryProfile:
+def telemetry_profile_for(firmware: Firmware) -> TelemetryProfile:
     return PROFILES[firmware]

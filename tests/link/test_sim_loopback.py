@@ -114,7 +114,8 @@ def test_fly_the_mission_and_monitor_it(firmware):
     home = MissionItem(command=16, frame=0, x=473977420, y=85455940, z=0.0)
     takeoff = MissionItem(command=22, frame=3, x=home.x, y=home.y, z=10.0)
     legs = tuple(MissionItem(command=16, frame=3, x=home.x + 3000 * i, y=home.y + 2000 * i, z=10.0) for i in (1, 2))
-    land = MissionItem(command=21, frame=3, x=legs[-1].x, y=legs[-1].y, z=0.0)
+    # param4 1: what ArduPilot keeps of a landing's yaw (a direction; 0 reads back as 1).
+    land = MissionItem(command=21, frame=3, param4=1.0, x=legs[-1].x, y=legs[-1].y, z=0.0)
     plan = Mission(items=(home, takeoff, *legs, land), firmware=Firmware.ARDUPILOT, home=HOME)
     cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware=firmware, home=HOME, speedup=50)
     events = []
@@ -128,3 +129,25 @@ def test_fly_the_mission_and_monitor_it(firmware):
     assert len(report.waypoints_reached) == 4
     assert 60 < report.distance_m < 200
     assert any(type(e).__name__ == "ItemReached" for e in events)
+
+
+def test_target_system_picks_one_vehicle_of_several_on_the_link():
+    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=HOME, vehicles=3)
+    with sim.Simulator(cfg) as s:
+        with Bridge.connect(s.connect_url, timeout_s=10, target_system=2, target_component=1) as b:
+            assert (b.target_system, b.target_component) == (2, 1)
+            report = b.upload(ardupilot_mission(5))
+            assert report.verified and len(b.download_items(MissionType.MISSION)) == 5
+            b.clear(MissionType.MISSION)
+            b.upload(ardupilot_mission(4))
+        # Only vehicle 2 heard the upload and the clear; the others hold nothing.
+        assert len(s.vehicle(2).mission()) == 4
+        assert len(s.vehicle(1).mission()) == len(s.vehicle(3).mission()) == 1  # their home alone
+
+
+def test_a_target_component_that_never_heartbeats_is_an_error():
+    from bcaca_mav.errors import LinkError
+
+    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=HOME)
+    with sim.Simulator(cfg) as s, pytest.raises(LinkError, match="component 42"):
+        Bridge.connect(s.connect_url, timeout_s=1.0, target_component=42)
