@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import logging
 import signal
 import sys
@@ -16,6 +17,9 @@ from .server import Simulator
 from .signing import SigningKeyError, load_key
 
 PROG = "bcaca-sim"
+# Exit codes, as bcaca-mav's: 0 stopped cleanly (Ctrl-C, SIGTERM), 2 bad option or value,
+# 4 cannot listen (the port is taken, or not allowed) or the simulator stopped on an error.
+EXIT_OK, EXIT_USAGE, EXIT_LINK = 0, 2, 4
 
 
 class UsageError(Exception):
@@ -55,6 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog=PROG,
         description="A simulated MAVLink vehicle (ArduPilot or PX4 flavour) "
         "for ground-station tests: missions, commands, flight faster than real time.",
+        epilog="Exit codes: 0 stopped cleanly, 2 bad option or value, 4 cannot listen (e.g. the port is taken) "
+        "or the simulator stopped on an error.",
     )
     p.add_argument(
         "--listen",
@@ -82,7 +88,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-items", type=int, default=650, help="capacity of each plan (mission, fence, rally)")
     p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key: a file of 64 hex characters")
     p.add_argument(
-        "--gps-delay", type=float, default=0.0, metavar="S", help="simulated seconds before GPS has a fix (arming waits for it)"
+        "--ready-after",
+        "--gps-delay",
+        dest="ready_after",
+        type=float,
+        default=SimulatorConfig.ready_after_s,
+        metavar="S",
+        help="simulated seconds after start before the EKF and GPS are ready; arming is refused "
+        "until then, as on a booting autopilot (default %(default)s; 0: ready at once)",
     )
     p.add_argument(
         "--telemetry-max-hz",
@@ -121,7 +134,7 @@ def config_from_args(args: argparse.Namespace) -> SimulatorConfig:
         baud=args.baud,
         seed=args.seed,
         allow_remote=args.allow_remote,
-        gps_fix_after_s=args.gps_delay,
+        ready_after_s=args.ready_after,
         telemetry_max_hz=args.telemetry_max_hz,
     )
 
@@ -132,7 +145,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         config = config_from_args(args)
     except (UsageError, ValueError, SigningKeyError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     logging.basicConfig(level=args.log_level, format="%(levelname)s %(name)s: %(message)s")
     if not config.endpoint.loopback:
         print(f"{PROG}: warning: listening on {config.endpoint}, reachable from other machines", file=sys.stderr)
@@ -140,15 +153,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         sim.start()
     except OSError as exc:
-        print(f"{PROG}: error: cannot listen on {config.listen}: {exc.strerror or exc}", file=sys.stderr)
-        return 1
-    print(f"{PROG}: {sim.describe()}", flush=True)
+        if exc.errno == errno.EADDRINUSE:
+            why = "the port is taken (another simulator or a SITL?); choose another port, or 0 for a free one"
+        else:
+            why = exc.strerror or str(exc)
+        print(f"{PROG}: error: cannot listen on {config.listen}: {why}", file=sys.stderr)
+        return EXIT_LINK
     stop = threading.Event()
 
     def on_signal(signum: int, frame: object) -> None:
         stop.set()
 
+    # the handlers go in before the address is printed: whoever reads it may stop us at once
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    print(f"{PROG}: {sim.describe()}", flush=True)
     try:
         while not stop.is_set() and sim.running:
             stop.wait(0.5)
@@ -158,8 +176,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             signal.signal(s, handler)
     if sim.error is not None:
         print(f"{PROG}: error: simulator stopped: {sim.error}", file=sys.stderr)
-        return 1
-    return 0
+        return EXIT_LINK
+    return EXIT_OK
 
 
 if __name__ == "__main__":

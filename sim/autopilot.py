@@ -22,16 +22,17 @@ run at 1 Hz wall time, the rates ground stations use to judge a link.
 
 from __future__ import annotations
 
-import enum
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from .codec import MissionCurrentMessage
+from .firmware import Behaviour, FirmwareProfile, FlightMode, TransferPolicy
+from .firmware import profile as firmware_profile
 from .geo import LocalFrame
 from .items import (
     FenceBreach,
@@ -51,7 +52,6 @@ from .missions import (
     MIN_ALT_M,
     POLYGON_COMMANDS,
     MissionServer,
-    TransferTimeouts,
     statustext,
 )
 from .vehicle import (
@@ -78,112 +78,7 @@ _UINT16_MAX = 0xFFFF
 _INT32_MAX = 2**31 - 1
 
 
-class Behaviour(enum.Enum):
-    """What a flight mode makes the vehicle do (modes of both firmwares map onto these)."""
-
-    MANUAL = "manual"  # a pilot would fly; we hold position in the air
-    AUTO = "auto"
-    GUIDED = "guided"
-    LOITER = "loiter"
-    RTL = "rtl"
-    LAND = "land"
-    TAKEOFF = "takeoff"
-
-
-@dataclass(frozen=True)
-class FlightMode:
-    name: str
-    custom_mode: int
-    behaviour: Behaviour
-
-
-def _px4(main: int, sub: int = 0) -> int:
-    return (main << 16) | (sub << 24)
-
-
 _B = Behaviour
-MODE_TABLES: dict[tuple[Firmware, VehicleType], tuple[FlightMode, ...]] = {
-    (Firmware.ARDUPILOT, VehicleType.COPTER): tuple(
-        FlightMode(*m)
-        for m in (
-            ("STABILIZE", 0, _B.MANUAL),
-            ("ACRO", 1, _B.MANUAL),
-            ("ALT_HOLD", 2, _B.MANUAL),
-            ("AUTO", 3, _B.AUTO),
-            ("GUIDED", 4, _B.GUIDED),
-            ("LOITER", 5, _B.LOITER),
-            ("RTL", 6, _B.RTL),
-            ("CIRCLE", 7, _B.LOITER),
-            ("LAND", 9, _B.LAND),
-            ("POSHOLD", 16, _B.LOITER),
-            ("BRAKE", 17, _B.LOITER),
-            ("SMART_RTL", 21, _B.RTL),
-        )
-    ),
-    (Firmware.ARDUPILOT, VehicleType.PLANE): tuple(
-        FlightMode(*m)
-        for m in (
-            ("MANUAL", 0, _B.MANUAL),
-            ("CIRCLE", 1, _B.LOITER),
-            ("STABILIZE", 2, _B.MANUAL),
-            ("FBWA", 5, _B.MANUAL),
-            ("FBWB", 6, _B.MANUAL),
-            ("CRUISE", 7, _B.MANUAL),
-            ("AUTO", 10, _B.AUTO),
-            ("RTL", 11, _B.RTL),
-            ("LOITER", 12, _B.LOITER),
-            ("TAKEOFF", 13, _B.TAKEOFF),
-            ("GUIDED", 15, _B.GUIDED),
-            ("AUTOLAND", 26, _B.LAND),
-        )
-    ),
-}
-_PX4_MODES = tuple(
-    FlightMode(*m)
-    for m in (
-        ("MANUAL", _px4(1), _B.MANUAL),
-        ("ALTCTL", _px4(2), _B.MANUAL),
-        ("POSCTL", _px4(3), _B.MANUAL),
-        ("AUTO.TAKEOFF", _px4(4, 2), _B.TAKEOFF),
-        ("AUTO.LOITER", _px4(4, 3), _B.LOITER),
-        ("AUTO.MISSION", _px4(4, 4), _B.AUTO),
-        ("AUTO.RTL", _px4(4, 5), _B.RTL),
-        ("AUTO.LAND", _px4(4, 6), _B.LAND),
-        ("OFFBOARD", _px4(6), _B.GUIDED),
-        ("STABILIZED", _px4(7), _B.MANUAL),
-    )
-)
-MODE_TABLES[(Firmware.PX4, VehicleType.COPTER)] = _PX4_MODES
-MODE_TABLES[(Firmware.PX4, VehicleType.PLANE)] = _PX4_MODES
-
-# Modes entered when a command asks for a behaviour rather than a mode.
-_MODE_FOR = {
-    Firmware.ARDUPILOT: {_B.AUTO: "AUTO", _B.GUIDED: "GUIDED", _B.LOITER: "LOITER", _B.RTL: "RTL", _B.LAND: "LAND"},
-    Firmware.PX4: {
-        _B.AUTO: "AUTO.MISSION",
-        _B.GUIDED: "OFFBOARD",
-        _B.LOITER: "AUTO.LOITER",
-        _B.RTL: "AUTO.RTL",
-        _B.LAND: "AUTO.LAND",
-        _B.TAKEOFF: "AUTO.TAKEOFF",
-    },
-}
-_INITIAL_MODE = {
-    (Firmware.ARDUPILOT, VehicleType.COPTER): "STABILIZE",
-    (Firmware.ARDUPILOT, VehicleType.PLANE): "MANUAL",
-    (Firmware.PX4, VehicleType.COPTER): "POSCTL",
-    (Firmware.PX4, VehicleType.PLANE): "POSCTL",
-}
-
-_BASE_MODE_FLAGS = {
-    _B.MANUAL: M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED,
-    _B.AUTO: M.MAV_MODE_FLAG_AUTO_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED,
-    _B.GUIDED: M.MAV_MODE_FLAG_GUIDED_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED,
-    _B.LOITER: M.MAV_MODE_FLAG_GUIDED_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED,
-    _B.RTL: M.MAV_MODE_FLAG_AUTO_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED,
-    _B.LAND: M.MAV_MODE_FLAG_AUTO_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED,
-    _B.TAKEOFF: M.MAV_MODE_FLAG_AUTO_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED,
-}
 
 CAPABILITIES = (
     M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
@@ -194,7 +89,6 @@ CAPABILITIES = (
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
 )
-_SW_VERSION = {Firmware.ARDUPILOT: (4, 6, 0), Firmware.PX4: (1, 15, 0)}
 _SENSORS = (
     M.MAV_SYS_STATUS_SENSOR_3D_GYRO
     | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -204,17 +98,6 @@ _SENSORS = (
     | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
 )
 
-# Default stream intervals, simulated seconds.
-DEFAULT_STREAMS_S: dict[int, float] = {
-    M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
-    M.MAVLINK_MSG_ID_GPS_RAW_INT: 0.5,
-    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.25,
-    M.MAVLINK_MSG_ID_ATTITUDE: 0.25,
-    M.MAVLINK_MSG_ID_VFR_HUD: 0.5,
-    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
-    M.MAVLINK_MSG_ID_HOME_POSITION: 0.0,  # on request only
-}
-STREAM_SLOWDOWN_RECEIVING = 4
 _WALL_STREAMS_S = {M.MAVLINK_MSG_ID_HEARTBEAT: 1.0, M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0}
 
 
@@ -226,13 +109,15 @@ class AutopilotConfig:
     firmware: Firmware = Firmware.ARDUPILOT
     home: tuple[float, float, float] = (-35.363262, 149.165237, 584.0)  # lat, lon deg, alt m
     max_items: int = 650
-    # Seconds of simulated time before GPS has a 3D fix (arming is refused until then).
-    gps_fix_after_s: float = 0.0
+    # Simulated seconds after boot before the EKF and GPS are ready: arming is refused
+    # until then (with the firmware's reasons), and ArduPilot has no home before it.
+    ready_after_s: float = 0.0
     max_stream_rate_hz: float = 10.0
     track_interval_s: float = 0.5
     fence_check_interval_s: float = 0.1
     max_track_points: int = 200_000
-    timeouts: TransferTimeouts = field(default_factory=TransferTimeouts)
+    # the firmware's mission-transfer policy, unless a test wants other timeouts
+    transfer: TransferPolicy | None = None
 
 
 @dataclass
@@ -281,19 +166,22 @@ class Autopilot:
         self.compid = config.compid
         self.firmware = Firmware(config.firmware)
         self.vehicle_type = VehicleType(config.vehicle_type)
+        self.profile: FirmwareProfile = firmware_profile(self.firmware, self.vehicle_type)
         lat, lon, alt = config.home
         self.frame = LocalFrame(lat, lon, alt)
         self.vehicle = Vehicle(self.vehicle_type, self.frame, limits)
-        self.missions = MissionServer(self.firmware, config.max_items, self._home_item, config.timeouts)
-        self._modes = MODE_TABLES[(self.firmware, self.vehicle_type)]
-        self.mode = self._mode_named(_INITIAL_MODE[(self.firmware, self.vehicle_type)])
+        self.missions = MissionServer(
+            self.profile, config.max_items, self._home_item, config.transfer, self.booting, self._mission_running
+        )
+        self._modes = self.profile.modes
+        self.mode = self._mode_named(self.profile.initial_mode)
         self.armed = False
         self.time_s = 0.0
         self.track: list[TrackPoint] = []
         self.fence_breaches: list[FenceBreach] = []
         self.mission_started = False
         self.mission_complete = False
-        self._first_seq = 1 if self.firmware is Firmware.ARDUPILOT else 0
+        self._first_seq = self.profile.first_seq
         self.current_seq = self._first_seq
         self._runner: MissionRunner | None = None
         self._task: Task = Idle()
@@ -303,15 +191,25 @@ class Autopilot:
         self._inside: dict[int, bool] = {}
         self._next_track_s = 0.0
         self._next_fence_s = 0.0
-        self._streams = {mid: _Stream(s) for mid, s in DEFAULT_STREAMS_S.items()}
-        self._wall_streams = {mid: _Stream(s) for mid, s in _WALL_STREAMS_S.items()}
+        # Every message the vehicle can build can be streamed; the firmware says which run by default.
+        defaults = self.profile.streams.defaults_s
+        self._streams = {mid: _Stream(defaults.get(mid, 0.0)) for mid in _STREAMABLE}
+        if not self.profile.streams.mission_current_always:
+            self._streams[M.MAVLINK_MSG_ID_MISSION_CURRENT] = _Stream(0.0)
+        self._wall_streams = {M.MAVLINK_MSG_ID_HEARTBEAT: _Stream(1.0)}
+        if self.profile.streams.mission_current_always:
+            self._wall_streams[M.MAVLINK_MSG_ID_MISSION_CURRENT] = _Stream(1.0)
+        # what mode changes produce besides their command's answer
+        self._pending: list[Outgoing] = []
+        # when the vehicle touched down, armed; the landing detector disarms it a little later
+        self._touchdown_s: float | None = None
         self._commands: dict[tuple[int, int, int, tuple[str, ...]], _CommandRecord] = {}
         self._handlers = {
             M.MAVLINK_MSG_ID_COMMAND_LONG: self._on_command_long,
             M.MAVLINK_MSG_ID_COMMAND_INT: self._on_command_int,
             M.MAVLINK_MSG_ID_SET_MODE: self._on_set_mode,
             M.MAVLINK_MSG_ID_MISSION_SET_CURRENT: self._on_mission_set_current,
-            M.MAVLINK_MSG_ID_REQUEST_DATA_STREAM: self._ignore,
+            M.MAVLINK_MSG_ID_REQUEST_DATA_STREAM: self._on_request_data_stream,
         }
         self._commands_table = {
             M.MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm_disarm,
@@ -336,7 +234,21 @@ class Autopilot:
 
     @property
     def has_position(self) -> bool:
-        return self.time_s >= self.config.gps_fix_after_s
+        """Whether the simulated EKF and GPS are ready (a fix, a position estimate, home)."""
+        return self.time_s >= self.config.ready_after_s
+
+    def booting(self, window_s: float) -> bool:
+        """Within window_s of boot; a vehicle configured ready at once (ready_after_s 0) has booted."""
+        return self.config.ready_after_s > 0.0 and self.time_s < window_s
+
+    def not_ready_reason(self) -> str | None:
+        """Why arming is refused right now by readiness, or None when it is not."""
+        return self.profile.readiness.reason(self.time_s, self.config.ready_after_s)
+
+    def _mission_running(self) -> bool:
+        """The mission is being flown: AP_Mission::clear refuses then ([SITL] in AUTO but
+        disarmed, the clear is accepted)."""
+        return self.mode.behaviour is _B.AUTO and self.armed and self.mission_started and not self.mission_complete
 
     @property
     def flying(self) -> bool:
@@ -362,7 +274,7 @@ class Autopilot:
         The stored plans stay. A vehicle in the air comes down where it is."""
         self.missions.abort_transfers()
         self.armed = False
-        self.mode = self._mode_named(_INITIAL_MODE[(self.firmware, self.vehicle_type)])
+        self.mode = self._mode_named(self.profile.initial_mode)
         self.mission_started = False
         self.mission_complete = False
         self.current_seq = self._first_seq
@@ -385,9 +297,26 @@ class Autopilot:
         handler = self._handlers.get(msg.get_msgId())
         if handler is None:
             return []
-        return handler(msg, src, now)
+        return handler(msg, src, now) + self._take_pending()
 
-    def _ignore(self, msg: Any, src: Source, now: float) -> list[Outgoing]:
+    def _take_pending(self) -> list[Outgoing]:
+        out, self._pending = self._pending, []
+        return out
+
+    def _on_request_data_stream(self, msg: Any, src: Source, now: float) -> list[Outgoing]:
+        groups = self.profile.streams.data_streams
+        if groups is None:
+            return []  # this firmware does not implement the request
+        if msg.req_stream_id == M.MAV_DATA_STREAM_ALL:
+            mids = {mid for group in groups.values() for mid in group}
+        else:
+            mids = set(groups.get(msg.req_stream_id, ()))
+        # ArduPilot: a rate of 0 or start_stop 0 stops the stream; the rate is in Hz of vehicle time
+        interval_s = 1.0 / msg.req_message_rate if msg.start_stop and msg.req_message_rate > 0 else 0.0
+        for mid in mids:
+            stream = self._streams[mid]
+            stream.interval_s = interval_s
+            stream.next_sim_s = self.time_s
         return []
 
     # ------------------------------------------------------------------ time
@@ -397,31 +326,36 @@ class Autopilot:
         self.time_s += dt_s
         out: list[Outgoing] = []
         if self._runner is not None and self.mode.behaviour is _B.AUTO and self.armed:
-            for event in self._runner.step(dt_s):
-                out += self._mission_event(event)
+            out += self._mission_events(self._runner.step(dt_s))
             self.current_seq = self._runner.current
             if self._runner.complete and self._runner.task is None and self.vehicle.landed:
-                out += self._landed()
+                self._touched_down()
         else:
             was_flying = self.flying
             if self._task.update(self.vehicle, dt_s) and isinstance(self._task, Takeoff):
                 out += self._takeoff_done()
             if was_flying and self.vehicle.landed and self.armed:
+                self._touched_down()
+        if self._touchdown_s is not None:
+            if not (self.armed and self.vehicle.landed):
+                self._touchdown_s = None  # took off again, or disarmed meanwhile
+            elif self.time_s - self._touchdown_s >= self.profile.reporting.landed_disarm_delay_s:
+                self._touchdown_s = None
                 out += self._landed()
         if self.armed and self.time_s >= self._next_track_s:
             self._record_track()
         if self._zones and self.armed and self.time_s >= self._next_fence_s:
             self._next_fence_s = self.time_s + self.config.fence_check_interval_s
             out += self._check_fence()
-        return out
+        return out + self._take_pending()
 
     def poll(self, now: float) -> list[Outgoing]:
         """What wall time has made due (heartbeat, streams, transfer retries)."""
-        out = self.missions.poll(now) + self._after_mission_change()
+        out = self.missions.poll(now) + self._after_mission_change() + self._take_pending()
         min_wall = 1.0 / self.config.max_stream_rate_hz
         # ArduPilot sends its streams four times slower while it requests plan items
         # (GCS_MAVLINK::get_reschedule_interval_ms), leaving the radio to the transfer.
-        slow = STREAM_SLOWDOWN_RECEIVING if self.firmware is Firmware.ARDUPILOT and self.missions.receiving else 1
+        slow = self.profile.streams.slowdown_receiving if self.missions.receiving else 1
         for mid, stream in self._wall_streams.items():
             interval_s = stream.interval_s if mid == M.MAVLINK_MSG_ID_HEARTBEAT else stream.interval_s * slow
             if stream.interval_s > 0 and now - stream.last_wall_s >= interval_s:
@@ -456,7 +390,8 @@ class Autopilot:
                 self.mission_started = True
                 if not self._flyable():
                     self._enter(self._mode_for(_B.LOITER))
-            out.append(Outgoing(self._message(M.MAVLINK_MSG_ID_MISSION_CURRENT)))
+            if self.profile.reporting.current_on_change:
+                out.append(Outgoing(self._message(M.MAVLINK_MSG_ID_MISSION_CURRENT)))
         rev = self.missions.revision(MissionType.FENCE)
         if rev != self._fence_revision:
             self._fence_revision = rev
@@ -467,31 +402,76 @@ class Autopilot:
     def _flyable(self) -> bool:
         return len(self.mission_items()) > self._first_seq
 
+    def _mission_events(self, events: list[Any]) -> list[Outgoing]:
+        report = self.profile.reporting
+        if not report.land_reached:
+            # ArduCopter disarms on touchdown before NAV_LAND is verified: no MISSION_ITEM_REACHED,
+            # and the mission never completes (it stays ACTIVE at the landing until the disarm)
+            ends = (EventKind.ITEM_REACHED, EventKind.MISSION_COMPLETE)
+            events = [e for e in events if not (e.kind in ends and self._is_land(e.seq))]
+        reached = [e for e in events if e.kind is EventKind.ITEM_REACHED]
+        if report.coalesce_reached and len(reached) > 1:
+            # ArduPilot keeps one pending MISSION_ITEM_REACHED: items completed in the
+            # same cycle overwrite it, so only the last goes out.
+            last = reached[-1]
+            events = [e for e in events if e.kind is not EventKind.ITEM_REACHED or e is last]
+        out: list[Outgoing] = []
+        for event in events:
+            out += self._mission_event(event)
+        return out
+
     def _mission_event(self, event: Any) -> list[Outgoing]:
+        report = self.profile.reporting
         if event.kind is EventKind.ITEM_REACHED:
             self._record_track()
-            return [Outgoing(M.MAVLink_mission_item_reached_message(event.seq))]
+            out = [Outgoing(M.MAVLink_mission_item_reached_message(event.seq))]
+            item = self._item(event.seq)
+            if report.reached_text and item is not None and item.command == M.MAV_CMD_NAV_WAYPOINT:
+                out.append(Outgoing(statustext(M.MAV_SEVERITY_INFO, f"Reached command #{event.seq}")))
+            return out
         if event.kind is EventKind.CURRENT_CHANGED:
             self.current_seq = event.seq
-            return [Outgoing(self._message(M.MAVLINK_MSG_ID_MISSION_CURRENT))]
+            out = self._item_started(event.seq)
+            if report.current_on_change:
+                out.append(Outgoing(self._message(M.MAVLINK_MSG_ID_MISSION_CURRENT)))
+            return out
         self.mission_complete = True
         self.current_seq = event.seq
-        return [
-            Outgoing(self._message(M.MAVLINK_MSG_ID_MISSION_CURRENT)),
-            Outgoing(statustext(M.MAV_SEVERITY_INFO, "Mission complete")),
-        ]
+        out = [Outgoing(self._message(M.MAVLINK_MSG_ID_MISSION_CURRENT))] if report.current_on_change else []
+        if report.mission_complete_text:
+            out.append(Outgoing(statustext(M.MAV_SEVERITY_INFO, report.mission_complete_text)))
+        return out
+
+    def _is_land(self, seq: int) -> bool:
+        item = self._item(seq)
+        return item is not None and item.command in (M.MAV_CMD_NAV_LAND, M.MAV_CMD_NAV_VTOL_LAND)
+
+    def _item(self, seq: int) -> MissionItem | None:
+        items = self.mission_items()
+        return items[seq] if 0 <= seq < len(items) else None
+
+    def _item_started(self, seq: int) -> list[Outgoing]:
+        """ArduPilot's "Mission: 3 WP" as an item starts (AP_Mission::start_command)."""
+        report = self.profile.reporting
+        item = self._item(seq)
+        if not report.item_start_text or item is None:
+            return []
+        name = report.item_names.get(item.command, "?")
+        return [Outgoing(statustext(M.MAV_SEVERITY_INFO, f"Mission: {seq} {name}"))]
 
     def _set_current(self, seq: int) -> tuple[bool, list[Outgoing]]:
-        if self.firmware is Firmware.ARDUPILOT and seq == 0:
+        if self._first_seq == 1 and seq == 0:
             seq = 1  # seq 0 is home: ArduPilot starts at 1
         if not self._first_seq <= seq < len(self.mission_items()):
-            text = f"Mission set current {seq} failed: no such item"
-            return False, [Outgoing(statustext(M.MAV_SEVERITY_WARNING, text))]
+            return False, []
         self.current_seq = seq
         self.mission_complete = False
         if self._runner is not None:
             self._runner.set_current(seq)
-        return True, [Outgoing(self._message(M.MAVLINK_MSG_ID_MISSION_CURRENT))]
+        out = [Outgoing(self._message(M.MAVLINK_MSG_ID_MISSION_CURRENT))]
+        if self.mode.behaviour is _B.AUTO:
+            out += self._item_started(seq)
+        return True, out
 
     def _on_mission_set_current(self, msg: Any, src: Source, now: float) -> list[Outgoing]:
         return self._set_current(int(msg.seq))[1]
@@ -505,20 +485,14 @@ class Autopilot:
         raise KeyError(name)
 
     def _mode_for(self, behaviour: Behaviour) -> FlightMode:
-        names = _MODE_FOR[self.firmware]
-        if behaviour is _B.TAKEOFF and behaviour not in names:
-            return self._mode_named("GUIDED" if not self.vehicle.is_plane else "TAKEOFF")
-        if self.vehicle_type is VehicleType.PLANE and behaviour is _B.LAND and self.firmware is Firmware.ARDUPILOT:
-            return self._mode_named("AUTOLAND")
-        return self._mode_named(names[behaviour])
+        return self._mode_named(self.profile.mode_for[behaviour])
 
     def mode_by_custom(self, custom_mode: int) -> FlightMode | None:
         for mode in self._modes:
             if mode.custom_mode == custom_mode:
                 return mode
-        if self.firmware is Firmware.PX4 and custom_mode & 0x00FF0000 == _px4(4) and custom_mode >> 24 == 0:
-            return self._mode_named("AUTO.LOITER")  # AUTO without a sub mode
-        return None
+        alias = self.profile.mode_aliases.get(custom_mode)
+        return None if alias is None else self._mode_named(alias)
 
     def set_mode(self, mode: FlightMode) -> tuple[int, str]:
         """Try to enter a mode; returns a MAV_RESULT and, when refused, why."""
@@ -534,6 +508,8 @@ class Autopilot:
             log.info("sysid %d: mode %s -> %s", self.sysid, self.mode.name, mode.name)
         self.mode = mode
         self._start_behaviour()
+        if mode.behaviour is _B.AUTO:
+            self._pending += self._item_started(self.current_seq)
 
     def _start_behaviour(self) -> None:
         v = self.vehicle
@@ -569,13 +545,29 @@ class Autopilot:
             self._task = Hold(v.north_m, v.east_m, v.up_m)
         return []
 
+    def _touched_down(self) -> None:
+        if self._touchdown_s is None:
+            self._touchdown_s = self.time_s
+
     def _landed(self) -> list[Outgoing]:
+        report = self.profile.reporting
         self.armed = False
         self._task = Idle()
         self._runner = None
         self._record_track()
         log.info("sysid %d landed and disarmed", self.sysid)
-        return [Outgoing(statustext(M.MAV_SEVERITY_INFO, "Landed: disarmed"))]
+        out = []
+        for text in (report.landed_text, report.disarm_text):
+            if text:
+                out.append(Outgoing(statustext(M.MAV_SEVERITY_INFO, text)))
+        if report.restart_after_landing and self.mode.behaviour is _B.AUTO and not self.mission_complete:
+            # ArduCopter still in AUTO after the landing disarm: the mission starts over,
+            # waiting at its first item ("Mission: 1 Takeoff", MISSION_CURRENT seq 1 ACTIVE).
+            self.current_seq = self._first_seq
+            self.mission_complete = False
+            self.mission_started = True
+            out += self._item_started(self.current_seq)
+        return out
 
     # ------------------------------------------------------------------ commands
 
@@ -606,29 +598,44 @@ class Autopilot:
         if len(self._commands) > 64:
             self._commands = {k: r for k, r in self._commands.items() if now - r.wall_s < _REPEAT_WINDOW_S}
         self._commands[key] = _CommandRecord(confirmation, result, now)
-        return [self._command_ack(command, result, src), *out]
+        # MESSAGE_INTERVAL is sent while the command is handled, before its ACK; the rest after it
+        first = [o for o in out if o.msg.get_msgId() == M.MAVLINK_MSG_ID_MESSAGE_INTERVAL]
+        rest = [o for o in out if o.msg.get_msgId() != M.MAVLINK_MSG_ID_MESSAGE_INTERVAL]
+        return [*first, self._command_ack(command, result, src), *rest]
 
     def _command_ack(self, command: int, result: int, src: Source) -> Outgoing:
         return Outgoing(M.MAVLink_command_ack_message(command, result, 0, 0, src.sysid, src.compid), src.peer)
 
-    def _refuse(self, result: int, text: str) -> tuple[int, list[Outgoing]]:
+    def _refuse(self, result: int, text: str, severity: int = M.MAV_SEVERITY_WARNING) -> tuple[int, list[Outgoing]]:
         log.info("sysid %d: %s", self.sysid, text)
-        return result, [Outgoing(statustext(M.MAV_SEVERITY_WARNING, text))]
+        return result, [Outgoing(statustext(severity, text))]
+
+    def _info(self, text: str | None) -> list[Outgoing]:
+        return [Outgoing(statustext(M.MAV_SEVERITY_INFO, text))] if text else []
 
     def _cmd_arm_disarm(self, p: tuple[float, ...], src: Source, frame: int | None) -> tuple[int, list[Outgoing]]:
         force = as_int(p[1]) == FORCE_ARM_MAGIC
+        report = self.profile.reporting
         if p[0] >= 0.5:
             if self.armed:
                 return M.MAV_RESULT_ACCEPTED, []
-            if not self.has_position and not force:
-                return self._refuse(M.MAV_RESULT_DENIED, "PreArm: Need 3D Fix")
-            if self.mode.behaviour in (_B.RTL, _B.LAND) and not force:
-                return self._refuse(M.MAV_RESULT_DENIED, f"Arm: Mode {self.mode.name} not armable")
+            why = self.not_ready_reason()
+            if why is not None and not force:
+                readiness = self.profile.readiness
+                return self._refuse(readiness.refused_result, why, readiness.refused_severity)
+            unarmable = report.unarmable.get(self.mode.behaviour)
+            if unarmable is not None and not force:
+                readiness = self.profile.readiness
+                text = unarmable.format(mode=self.mode.name)
+                return self._refuse(report.unarmable_result, text, readiness.refused_severity)
             self.armed = True
             self._record_track()  # the track starts where the vehicle stood when armed
             self._start_behaviour()
             log.info("sysid %d armed", self.sysid)
-            return M.MAV_RESULT_ACCEPTED, []
+            out = self._info(report.arm_text)
+            if report.home_on_arm:
+                out.insert(0, Outgoing(self._message(M.MAVLINK_MSG_ID_HOME_POSITION)))
+            return M.MAV_RESULT_ACCEPTED, out
         if not self.armed:
             return M.MAV_RESULT_ACCEPTED, []
         if self.flying and not force:
@@ -636,13 +643,13 @@ class Autopilot:
         self.armed = False
         self._runner = None
         self._task = Idle() if self.vehicle.landed else Land()
-        return M.MAV_RESULT_ACCEPTED, []
+        return M.MAV_RESULT_ACCEPTED, self._info(report.disarm_text)
 
     def _cmd_set_mode(self, p: tuple[float, ...], src: Source, frame: int | None) -> tuple[int, list[Outgoing]]:
         if not as_int(p[0]) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return M.MAV_RESULT_UNSUPPORTED, []
-        if self.firmware is Firmware.PX4:
-            custom = _px4(as_int(p[1]) & 0xFF, as_int(p[2]) & 0xFF)
+        if self.profile.px4_mode_params:
+            custom = (as_int(p[1]) & 0xFF) << 16 | (as_int(p[2]) & 0xFF) << 24
         else:
             custom = as_int(p[1], -1)
         return self._apply_custom_mode(custom)
@@ -650,7 +657,7 @@ class Autopilot:
     def _apply_custom_mode(self, custom: int) -> tuple[int, list[Outgoing]]:
         mode = self.mode_by_custom(custom)
         if mode is None:
-            return self._refuse(M.MAV_RESULT_UNSUPPORTED, f"Unknown mode {custom}")
+            return self._refuse(self.profile.unknown_mode_result, self.profile.unknown_mode_text.format(mode=custom))
         result, why = self.set_mode(mode)
         if result != M.MAV_RESULT_ACCEPTED:
             return self._refuse(result, why)
@@ -669,13 +676,15 @@ class Autopilot:
     def _cmd_takeoff(self, p: tuple[float, ...], src: Source, frame: int | None) -> tuple[int, list[Outgoing]]:
         v = self.vehicle
         if not self.armed:
-            return self._refuse(M.MAV_RESULT_DENIED, "Takeoff: vehicle not armed")
+            if self.profile.takeoff_disarmed_text is None:
+                return self.profile.takeoff_disarmed_result, []
+            return self._refuse(self.profile.takeoff_disarmed_result, self.profile.takeoff_disarmed_text)
         if not v.landed:
             return self._refuse(M.MAV_RESULT_DENIED, "Takeoff: already flying")
         alt = p[6]
         if not math.isfinite(alt) or alt <= 0:
             up = v.limits.takeoff_alt_m
-        elif self.firmware is Firmware.PX4:
+        elif self.profile.takeoff_alt_amsl:
             up = alt - self.frame.alt0_m  # PX4 takes an AMSL altitude
         else:
             up = alt
@@ -689,27 +698,36 @@ class Autopilot:
         return M.MAV_RESULT_ACCEPTED, []
 
     def _cmd_mission_start(self, p: tuple[float, ...], src: Source, frame: int | None) -> tuple[int, list[Outgoing]]:
+        report = self.profile.reporting
         if not self._flyable():
-            return self._refuse(M.MAV_RESULT_FAILED, "Mission start failed: no mission")
-        running = (self.firmware is Firmware.ARDUPILOT and self._runner is not None
-                   and self.mode.behaviour is _B.AUTO and not self.mission_complete)
+            result, text = report.mission_start_empty
+            return (result, []) if text is None else self._refuse(result, text)
+        current = [Outgoing(self._message(M.MAVLINK_MSG_ID_MISSION_CURRENT))] if report.current_on_change else []
+        running = (
+            report.mission_start_keeps_running
+            and self._runner is not None
+            and self.mode.behaviour is _B.AUTO
+            and not self.mission_complete
+        )
         if running:
             # ArduPilot starts or resumes the mission only when it is not running
             # already (start_or_resume); a second MISSION_START changes nothing.
-            return M.MAV_RESULT_ACCEPTED, [Outgoing(self._message(M.MAVLINK_MSG_ID_MISSION_CURRENT))]
+            return M.MAV_RESULT_ACCEPTED, current
         first = as_int(p[0])
+        if first == 0 and report.mission_start_resumes and not self.mission_complete:
+            first = self.current_seq  # MIS_RESTART 0: resume where the mission was set
         self.mission_complete = False
         self.current_seq = first if first >= self._first_seq else self._first_seq
         if self.current_seq >= len(self.mission_items()):
             self.current_seq = self._first_seq
         self._enter(self._mode_for(_B.AUTO))
-        return M.MAV_RESULT_ACCEPTED, [Outgoing(self._message(M.MAVLINK_MSG_ID_MISSION_CURRENT))]
+        return M.MAV_RESULT_ACCEPTED, current
 
     def _cmd_set_mission_current(self, p: tuple[float, ...], src: Source, frame: int | None) -> tuple[int, list[Outgoing]]:
         if not math.isfinite(p[0]):
             return M.MAV_RESULT_DENIED, []
         ok, out = self._set_current(as_int(p[0]))
-        return (M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_FAILED), out
+        return (M.MAV_RESULT_ACCEPTED if ok else self.profile.set_current_bad_result), out
 
     def _cmd_change_speed(self, p: tuple[float, ...], src: Source, frame: int | None) -> tuple[int, list[Outgoing]]:
         ok = apply_speed_change(self.vehicle, p[0], p[1])
@@ -742,7 +760,8 @@ class Autopilot:
             n, e = self.frame.geodetic2ne(lat, lon)
         up = v.up_m
         if math.isfinite(alt):
-            absolute = frame in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT) or (frame is None and self.firmware is Firmware.PX4)
+            amsl_long = frame is None and self.profile.long_position_amsl
+            absolute = frame in (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT) or amsl_long
             up = alt - self.frame.alt0_m if absolute else alt
             if not MIN_ALT_M <= up <= MAX_ALT_M:
                 return self._refuse(M.MAV_RESULT_DENIED, f"Reposition: altitude {alt} out of range")
@@ -757,7 +776,7 @@ class Autopilot:
             return self._cmd_get_message_interval((p[1],), src, frame)
         msg = self._message(mid)
         if msg is None:
-            return M.MAV_RESULT_UNSUPPORTED, []
+            return self.profile.streams.unknown_request_result, []
         return M.MAV_RESULT_ACCEPTED, [Outgoing(msg, src.peer)]
 
     def _cmd_request_capabilities(self, p: tuple[float, ...], src: Source, frame: int | None) -> tuple[int, list[Outgoing]]:
@@ -771,10 +790,13 @@ class Autopilot:
         return self._streams.get(mid) or self._wall_streams.get(mid)
 
     def _cmd_set_message_interval(self, p: tuple[float, ...], src: Source, frame: int | None) -> tuple[int, list[Outgoing]]:
+        policy = self.profile.streams
         mid = as_int(p[0], -1)
         stream = self._stream_for(mid)
         if stream is None:
-            return M.MAV_RESULT_UNSUPPORTED, []
+            text = policy.unknown_interval_text
+            out = [Outgoing(statustext(M.MAV_SEVERITY_INFO, text.format(mid=mid)), src.peer)] if text else []
+            return policy.unknown_interval_result, out
         interval_us = p[1]
         # MESSAGE_INTERVAL reports the interval as an int32 of microseconds.
         if not (math.isfinite(interval_us) and interval_us <= _INT32_MAX):
@@ -782,13 +804,19 @@ class Autopilot:
         if interval_us == -1:
             stream.interval_s = 0.0
         elif interval_us == 0:
-            stream.interval_s = {**DEFAULT_STREAMS_S, **_WALL_STREAMS_S}[mid]
+            defaults = {**policy.defaults_s, **({M.MAVLINK_MSG_ID_HEARTBEAT: 1.0} | self._default_wall_streams())}
+            stream.interval_s = defaults.get(mid, 0.0)
         elif interval_us > 0:
             stream.interval_s = interval_us / 1e6
         else:
-            return M.MAV_RESULT_DENIED, []
+            return policy.unknown_interval_result, []
         stream.next_sim_s = self.time_s
-        return M.MAV_RESULT_ACCEPTED, [self._interval_message(mid, src)]
+        return M.MAV_RESULT_ACCEPTED, [self._interval_message(mid, src)] if policy.interval_reply else []
+
+    def _default_wall_streams(self) -> dict[int, float]:
+        if self.profile.streams.mission_current_always:
+            return {M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0}
+        return {}
 
     def _cmd_get_message_interval(self, p: tuple[float, ...], src: Source, frame: int | None) -> tuple[int, list[Outgoing]]:
         mid = as_int(p[0], -1)
@@ -808,33 +836,42 @@ class Autopilot:
         return None if builder is None else builder(self)
 
     def heartbeat(self) -> Any:
-        base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | _BASE_MODE_FLAGS[self.mode.behaviour]
+        report = self.profile.reporting
+        base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | report.base_mode[self.mode.behaviour]
         if self.armed:
             base |= M.MAV_MODE_FLAG_SAFETY_ARMED
+        if self.booting(self.profile.readiness.boot_s):
+            status = M.MAV_STATE_BOOT
+        elif self.armed and (self.flying or not report.active_when_airborne):
             status = M.MAV_STATE_ACTIVE
+        elif self.armed or self.has_position or report.active_when_airborne:
+            status = M.MAV_STATE_STANDBY
         else:
-            status = M.MAV_STATE_STANDBY if self.has_position else M.MAV_STATE_BOOT
+            status = M.MAV_STATE_BOOT
         mav_type = M.MAV_TYPE_FIXED_WING if self.vehicle.is_plane else M.MAV_TYPE_QUADROTOR
-        autopilot = M.MAV_AUTOPILOT_ARDUPILOTMEGA if self.firmware is Firmware.ARDUPILOT else M.MAV_AUTOPILOT_PX4
-        return M.MAVLink_heartbeat_message(mav_type, autopilot, base, self.mode.custom_mode, status, 3)
+        return M.MAVLink_heartbeat_message(mav_type, self.profile.autopilot, base, self.mode.custom_mode, status, 3)
 
     def mission_current(self) -> Any:
+        report = self.profile.reporting
         stored = self.missions.stored(MissionType.MISSION)
-        total = len(stored) if stored else _UINT16_MAX
+        total = len(stored) if stored else (0 if report.empty_total_zero else _UINT16_MAX)
+        seq = self.current_seq if stored or not report.empty_total_zero else 0
+        # AP_Mission runs in AUTO whether the vehicle is armed or not
+        runs_disarmed = report.restart_after_landing
         if not stored:
             state = M.MISSION_STATE_NO_MISSION
         elif self.mission_complete:
             state = M.MISSION_STATE_COMPLETE
-        elif not self.mission_started:
+        elif not self.mission_started or (not report.mission_state_paused and self.mode.behaviour is not _B.AUTO):
             state = M.MISSION_STATE_NOT_STARTED
-        elif self.mode.behaviour is _B.AUTO and self.armed:
+        elif self.mode.behaviour is _B.AUTO and (self.armed or runs_disarmed):
             state = M.MISSION_STATE_ACTIVE
         else:
             state = M.MISSION_STATE_PAUSED
-        mission_mode = 1 if self.mode.behaviour is _B.AUTO else 2
+        mission_mode = 1 if self.mode.behaviour is _B.AUTO else report.mission_mode_other
         ids = self.missions.opaque_id
         return MissionCurrentMessage(
-            self.current_seq, total, state, mission_mode, ids(MissionType.MISSION), ids(MissionType.FENCE), ids(MissionType.RALLY)
+            seq, total, state, mission_mode, ids(MissionType.MISSION), ids(MissionType.FENCE), ids(MissionType.RALLY)
         )
 
     def _time_boot_ms(self) -> int:
@@ -924,11 +961,14 @@ class Autopilot:
         )
 
     def autopilot_version(self) -> Any:
-        major, minor, patch = _SW_VERSION[self.firmware]
+        major, minor, patch = self.profile.sw_version
         version = (major << 24) | (minor << 16) | (patch << 8) | 255  # 255: official release
         return M.MAVLink_autopilot_version_message(CAPABILITIES, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, self.sysid)
 
-    def _home_item(self) -> MissionItem:
+    def _home_item(self) -> MissionItem | None:
+        """Home as seq 0 of a download; None (0, 0, 0 on the wire) until the EKF is ready."""
+        if not self.has_position:
+            return None
         lat, lon, alt = self.config.home
         return MissionItem(
             0,
@@ -1005,3 +1045,5 @@ _BUILDERS = {
     M.MAVLINK_MSG_ID_HOME_POSITION: Autopilot.home_position,
     M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: Autopilot.autopilot_version,
 }
+# what SET_MESSAGE_INTERVAL / REQUEST_DATA_STREAM can start (the heartbeat has its own clock)
+_STREAMABLE = tuple(mid for mid in _BUILDERS if mid not in (M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION))

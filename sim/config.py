@@ -33,8 +33,10 @@ class SimulatorConfig:
     baud: int | None = None
     seed: int | None = None
     allow_remote: bool = False
-    # Simulated seconds before GPS has a fix; arming is refused until then.
-    gps_fix_after_s: float = 0.0
+    # Simulated seconds after boot before the simulated EKF and GPS are ready: arming is
+    # refused until then with the firmware's COMMAND_ACK and STATUSTEXT (ArduPilot SITL
+    # took 23 s; this default keeps a flight at 50x under a wall second of waiting).
+    ready_after_s: float = 8.0
     # A UDP client not heard from for this long (wall seconds) gets no more telemetry.
     client_timeout_s: float = 30.0
     physics_step_s: float = 0.02
@@ -80,8 +82,8 @@ class SimulatorConfig:
             raise ValueError(f"1 <= max_items <= 65535, got {self.max_items}")
         if self.signing_key is not None and len(self.signing_key) != KEY_BYTES:
             raise ValueError(f"signing_key must be {KEY_BYTES} bytes, got {len(self.signing_key)}")
-        if self.gps_fix_after_s < 0:
-            raise ValueError(f"gps_fix_after_s >= 0, got {self.gps_fix_after_s}")
+        if not (math.isfinite(self.ready_after_s) and 0.0 <= self.ready_after_s <= 3600.0):
+            raise ValueError(f"0 <= ready_after_s <= 3600, got {self.ready_after_s}")
         if self.client_timeout_s <= 0:
             raise ValueError(f"client_timeout_s > 0, got {self.client_timeout_s}")
         if not 0.1 <= self.telemetry_max_hz <= 1000.0:

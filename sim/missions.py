@@ -7,31 +7,38 @@ decoded message with its ``Source`` and the current wall time (``receive``),
 and asks it now and then for what time alone produces (``poll``); both return
 the messages to send as ``Outgoing`` values.
 
-Each plan type is stored separately, as an immutable tuple. An upload collects
-items into a new list and only replaces the stored tuple on the final ACCEPTED,
-so a failed, cancelled or timed-out upload leaves the previous plan exactly as
-it was (the mission page's "mission update must be robust").
+Each plan type is stored separately, as an immutable tuple. How an upload
+writes it is the firmware profile's choice (sim/firmware), per plan type:
+
+- atomic (PX4; ArduPilot's fence): items collect in a new list that replaces
+  the stored tuple only on the final ACCEPTED, so a failed, cancelled or
+  timed-out upload leaves the previous plan exactly as it was;
+- write-through (ArduPilot's mission and rally, MissionItemProtocol): at
+  MISSION_COUNT n the stored plan is cut to n items, and each item overwrites
+  its slot (or is appended) as it arrives. An upload abandoned after k items
+  leaves items 0..k-1 new and k..min(n, old)-1 old.
 
 Upload, per plan type (one at a time, from one ground station):
 
     IDLE --MISSION_COUNT n>0--> RECEIVING: request seq 0
-    RECEIVING --item seq==expected, valid--> request expected+1, or commit + ACCEPTED
-    RECEIVING --item seq<expected--> nothing (a duplicate; the next request is out)
-    RECEIVING --expected<seq<count--> drop it, request the expected one again
-    RECEIVING --invalid item / seq>=count--> error ACK, IDLE (plan untouched)
-    RECEIVING --no item before the timeout--> request again, at most `retries`
-              times, then OPERATION_CANCELLED + STATUSTEXT, IDLE
-    RECEIVING --MISSION_ACK (error) from the uploader--> IDLE (it cancelled)
+    RECEIVING --item seq==expected, valid--> store it; request expected+1, or ACCEPTED
+    RECEIVING --invalid item--> its error ACK, IDLE (atomic: plan untouched)
+    RECEIVING --item with another seq--> mavlink.io: a duplicate is dropped, one
+              ahead makes us ask again; ArduPilot: INVALID_SEQUENCE, the upload goes on
+    RECEIVING --no item for a while--> request again; after the retries (mavlink.io)
+              or 8 s after the last item (ArduPilot): OPERATION_CANCELLED + STATUSTEXT
+    RECEIVING --MISSION_ACK (error) from the uploader--> IDLE, where the firmware does so
     any other station's MISSION_COUNT or item while RECEIVING --> DENIED to it
 
-Timeouts follow mavlink.io: 1500 ms for the first item, 250 ms once items flow,
-5 retries. Downloads are stateless on our side apart from a snapshot taken at
-MISSION_REQUEST_LIST, so that a concurrent upload from another station cannot
-change the list under a download in progress.
+The timeouts are wall time (SITL counts them on its simulated clock).
+Downloads keep a snapshot taken at MISSION_REQUEST_LIST, so that a concurrent
+upload from another station cannot change the list under a download in
+progress (ArduPilot refuses downloads during an upload instead).
 
-ArduPilot flavour: seq 0 of the mission is home. An upload's seq 0 is
-acknowledged and discarded, a download returns the current home there, and the
-count includes it. PX4 flavour: seq 0 is an ordinary item.
+ArduPilot flavour: seq 0 of the mission is home. An upload's seq 0 is checked
+and discarded, a download returns the current home there (0, 0, 0 before home
+is set), and the count includes it; a cleared mission has count 0. PX4
+flavour: seq 0 is an ordinary item.
 """
 
 from __future__ import annotations
@@ -46,7 +53,9 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from .codec import MissionAckMessage, MissionCountMessage
-from .items import MISSION_TYPE_ALL, Firmware, MissionItem, MissionType, Outgoing, Source, opaque_id
+from .firmware import FirmwareProfile, PlanPolicy, TransferPolicy
+from .firmware import profile as firmware_profile
+from .items import MISSION_TYPE_ALL, Firmware, MissionItem, MissionType, Outgoing, Source, VehicleType, opaque_id
 
 log = logging.getLogger(__name__)
 
@@ -145,18 +154,11 @@ _LON_LIMIT_E7 = 180 * 10**7
 _INT32_MAX = 2**31 - 1
 
 
-@dataclass(frozen=True)
-class TransferTimeouts:
-    """The vehicle's side of the mission page's timeouts (wall time)."""
-
-    first_item_s: float = 1.5
-    item_s: float = 0.25
-    retries: int = 5
-    # How long a download snapshot outlives the last request for it.
-    download_idle_s: float = 10.0
-    # How long a finished upload's final ACK is kept to answer a repeated last item
-    # (the ground station re-sends it when that ACK was lost).
-    final_ack_memory_s: float = 5.0
+# How long a download snapshot outlives the last request for it (wall s).
+DOWNLOAD_IDLE_S = 10.0
+# How long a finished upload's final ACK is kept to answer a repeated last item
+# (the ground station re-sends it when that ACK was lost), where the firmware does that.
+FINAL_ACK_MEMORY_S = 5.0
 
 
 class UploadPhase(enum.Enum):
@@ -169,13 +171,12 @@ class _Upload:
     source: Source
     mission_type: MissionType
     count: int
-    deadline: float
-    retries_left: int
-    items: list[MissionItem] = field(default_factory=list)
-
-    @property
-    def expected(self) -> int:
-        return len(self.items)
+    deadline: float  # when to ask again
+    last_item_s: float  # when the last item (or the COUNT) arrived
+    retries_left: int | None
+    items: list[MissionItem] = field(default_factory=list)  # atomic uploads only
+    expected: int = 0
+    written: bool = False  # write-through: the stored plan was touched
 
 
 @dataclass(frozen=True)
@@ -248,10 +249,11 @@ def check_plan(items: tuple[MissionItem, ...], mission_type: MissionType) -> int
     return ACCEPTED
 
 
-def item_from_legacy(msg: Any) -> MissionItem:
-    """A float MISSION_ITEM as the MISSION_ITEM_INT it stands for."""
+def item_from_legacy(msg: Any, unscaled: frozenset[int] = frozenset()) -> MissionItem:
+    """A float MISSION_ITEM as the MISSION_ITEM_INT it stands for (``unscaled``: commands
+    whose x/y are not a position, passed through as they are)."""
     frame = int(msg.frame)
-    scale = 1e7 if frame in GLOBAL_FRAMES else 1.0
+    scale = 1e7 if frame in GLOBAL_FRAMES and int(msg.command) not in unscaled else 1.0
 
     def to_int(value: float) -> int:
         if not math.isfinite(value):
@@ -281,24 +283,61 @@ def item_message(item: MissionItem, target_system: int, target_component: int) -
     return mavlink.MAVLink_mission_item_int_message(target_system, target_component, item.seq, *item.content, item.mission_type)
 
 
+def legacy_item_message(
+    item: MissionItem, target_system: int, target_component: int, unscaled: frozenset[int] = frozenset()
+) -> Any:
+    """The float MISSION_ITEM carrying an item (x/y in degrees, except for ``unscaled`` commands)."""
+    scale = 1.0 if item.command in unscaled else 1e-7
+    return mavlink.MAVLink_mission_item_message(
+        target_system,
+        target_component,
+        item.seq,
+        item.frame,
+        item.command,
+        item.current,
+        item.autocontinue,
+        item.param1,
+        item.param2,
+        item.param3,
+        item.param4,
+        item.x * scale,
+        item.y * scale,
+        item.z,
+        item.mission_type,
+    )
+
+
 def statustext(severity: int, text: str) -> Any:
     return mavlink.MAVLink_statustext_message(severity, text.encode("ascii", "replace")[:50])
 
 
 class MissionServer:
-    """Stores mission, fence and rally plans and runs their transfers (sans-IO)."""
+    """Stores mission, fence and rally plans and runs their transfers (sans-IO).
+
+    ``profile`` says how (see sim/firmware). ``home`` gives the home item, or
+    None while home is not set; ``booting(window_s)`` whether the vehicle is
+    still within that many seconds of its boot (uploads are refused then);
+    ``mission_running`` whether the mission runs (ArduPilot refuses to clear it then).
+    """
 
     def __init__(
         self,
-        firmware: Firmware = Firmware.ARDUPILOT,
+        profile: FirmwareProfile | Firmware | str = Firmware.ARDUPILOT,
         max_items: int = 650,
-        home: Callable[[], MissionItem] | None = None,
-        timeouts: TransferTimeouts = TransferTimeouts(),
+        home: Callable[[], MissionItem | None] | None = None,
+        transfer: TransferPolicy | None = None,
+        booting: Callable[[float], bool] | None = None,
+        mission_running: Callable[[], bool] | None = None,
     ) -> None:
-        self.firmware = Firmware(firmware)
+        if not isinstance(profile, FirmwareProfile):
+            profile = firmware_profile(profile, VehicleType.COPTER)
+        self.profile = profile
+        self.firmware = profile.firmware
+        self.transfer = transfer or profile.transfer
         self.max_items = max_items
-        self.timeouts = timeouts
-        self._home = home or _zero_home
+        self._home = home or (lambda: None)
+        self._booting = booting or (lambda window_s: False)
+        self._mission_running = mission_running or (lambda: False)
         self._stored: dict[MissionType, tuple[MissionItem, ...]] = dict.fromkeys(MissionType, ())
         self._ids: dict[MissionType, int] = dict.fromkeys(MissionType, 0)
         self._revision: dict[MissionType, int] = dict.fromkeys(MissionType, 0)
@@ -319,24 +358,38 @@ class MissionServer:
     # ------------------------------------------------------------------ queries
 
     def has_home(self, mission_type: MissionType) -> bool:
-        return self.firmware is Firmware.ARDUPILOT and mission_type is MissionType.MISSION
+        return self.transfer.home_at_seq0 and mission_type is MissionType.MISSION
 
     def stored(self, mission_type: MissionType) -> tuple[MissionItem, ...]:
-        """The stored plan without the ArduPilot home item."""
-        return self._stored[MissionType(mission_type)]
+        """The stored plan without the home item."""
+        mission_type = MissionType(mission_type)
+        slots = self._stored[mission_type]
+        return slots[1:] if self.has_home(mission_type) else slots
 
     def items(self, mission_type: MissionType) -> tuple[MissionItem, ...]:
-        """The plan as a download returns it (ArduPilot: home at seq 0)."""
+        """The plan as a download returns it (ArduPilot: home at seq 0, nothing after a clear)."""
         mission_type = MissionType(mission_type)
-        if self.has_home(mission_type):
-            return (self._home().renumbered(0), *self._stored[mission_type])
-        return self._stored[mission_type]
+        slots = self._stored[mission_type]
+        if self.has_home(mission_type) and slots:
+            return (self.home_item(), *slots[1:])
+        return slots
+
+    def home_item(self) -> MissionItem:
+        home = self._home()
+        return (home or _zero_home()).renumbered(0)
+
+    def capacity(self, mission_type: MissionType) -> int:
+        if self._booting(self.transfer.boot_no_space_s):
+            return 0  # storage not ready yet: "Only 0 items are supported"
+        if mission_type is MissionType.MISSION:
+            return self.max_items
+        return min(self.max_items, self.profile.plans[mission_type].capacity)
 
     def opaque_id(self, mission_type: MissionType) -> int:
         return self._ids[MissionType(mission_type)]
 
     def revision(self, mission_type: MissionType) -> int:
-        """Increases each time the stored plan is replaced or cleared."""
+        """Increases each time the stored plan changes (once per transfer)."""
         return self._revision[MissionType(mission_type)]
 
     def upload_phase(self, mission_type: MissionType) -> UploadPhase:
@@ -354,7 +407,13 @@ class MissionServer:
 
     def next_deadline(self) -> float | None:
         deadlines = [u.deadline for u in self._uploads.values()]
+        cancel = self.transfer.cancel_after_s
+        if cancel is not None:
+            deadlines += [u.last_item_s + cancel for u in self._uploads.values()]
         return min(deadlines) if deadlines else None
+
+    def _plan(self, mission_type: MissionType) -> PlanPolicy:
+        return self.profile.plans[mission_type]
 
     # ------------------------------------------------------------------ events
 
@@ -366,11 +425,14 @@ class MissionServer:
 
     def poll(self, now: float) -> list[Outgoing]:
         out: list[Outgoing] = []
+        cancel = self.transfer.cancel_after_s
         for mission_type, upload in list(self._uploads.items()):
-            if now < upload.deadline:
+            timed_out = cancel is not None and now >= upload.last_item_s + cancel
+            if not timed_out and now < upload.deadline:
                 continue
-            if upload.retries_left > 0:
-                upload.retries_left -= 1
+            if not timed_out and (upload.retries_left is None or upload.retries_left > 0):
+                if upload.retries_left is not None:
+                    upload.retries_left -= 1
                 upload.deadline = now + self._item_timeout(upload)
                 out.append(self._request(upload))
                 continue
@@ -381,16 +443,13 @@ class MissionServer:
                 upload.expected,
                 upload.count,
             )
-            del self._uploads[mission_type]
+            self._end_upload(upload)
+            text = self._plan(mission_type).timeout_text
+            if not text[0].isupper():
+                text = f"{_plan_name(mission_type)} {text}"
+            # the ACK goes out at once, the text after it (ArduPilot queues its texts)
             out.append(self._ack(upload.source, mavlink.MAV_MISSION_OPERATION_CANCELLED, mission_type))
-            out.append(
-                Outgoing(
-                    statustext(
-                        mavlink.MAV_SEVERITY_WARNING,
-                        f"{_plan_name(mission_type)} upload timed out: cancelled",
-                    )
-                )
-            )
+            out.append(Outgoing(statustext(mavlink.MAV_SEVERITY_WARNING, text), upload.source.peer))
         for key, snap in list(self._snapshots.items()):
             if now >= snap.until:
                 del self._snapshots[key]
@@ -401,7 +460,8 @@ class MissionServer:
 
     def abort_transfers(self) -> None:
         """Forget every transfer in progress, without an answer (a reboot)."""
-        self._uploads.clear()
+        for upload in list(self._uploads.values()):
+            self._end_upload(upload)
         self._finished.clear()
         self._snapshots.clear()
 
@@ -419,24 +479,34 @@ class MissionServer:
         if current is not None and current.source.station != src.station:
             return [self._ack(src, mavlink.MAV_MISSION_DENIED, mission_type)]
         count = int(msg.count)
-        if current is not None and current.count == count and current.expected > 0:
+        write_through = self._plan(mission_type).write_through
+        if current is not None and current.count == count and current.expected > 0 and not write_through:
             # A late or duplicated copy of the COUNT that started this upload: items
             # are already flowing, so restarting would only throw them away.
             current.source = src
             return [self._request(current)]
         # The same station may start again; its half-finished upload is dropped.
-        self._uploads.pop(mission_type, None)
+        if current is not None:
+            self._end_upload(current)
         self._finished.pop(mission_type, None)
-        if count > self.max_items:
+        capacity = self.capacity(mission_type)
+        if count > capacity:
             return [
                 self._ack(src, mavlink.MAV_MISSION_NO_SPACE, mission_type),
-                Outgoing(statustext(mavlink.MAV_SEVERITY_WARNING, f"Only {self.max_items} items are supported"), src.peer),
+                Outgoing(statustext(mavlink.MAV_SEVERITY_WARNING, f"Only {capacity} items are supported"), src.peer),
             ]
+        upload = _Upload(src, mission_type, count, now + self.transfer.first_item_s, now, self.transfer.retries)
+        if write_through:
+            # MissionItemProtocol::truncate: the stored plan is cut to the new count at once.
+            slots = self._stored[mission_type]
+            if len(slots) > count:
+                self._stored[mission_type] = slots[:count]
+                upload.written = True
         if count == 0:
-            # An empty upload is a clear (ArduPilot keeps its home at seq 0).
-            self._commit(mission_type, ())
-            return [self._ack(src, ACCEPTED, mission_type)]
-        upload = _Upload(src, mission_type, count, now + self.timeouts.first_item_s, self.timeouts.retries)
+            if not write_through:
+                self._commit(mission_type, ())
+            self._uploads[mission_type] = upload
+            return self._finish(upload, now)
         self._uploads[mission_type] = upload
         return [self._request(upload)]
 
@@ -444,7 +514,7 @@ class MissionServer:
         return self._on_item(MissionItem.from_message(msg), src, now)
 
     def _on_item_legacy(self, msg: Any, src: Source, now: float) -> list[Outgoing]:
-        return self._on_item(item_from_legacy(msg), src, now)
+        return self._on_item(item_from_legacy(msg, self.transfer.unscaled_legacy_commands), src, now)
 
     def _on_item(self, item: MissionItem, src: Source, now: float) -> list[Outgoing]:
         mission_type = mission_type_of(item.mission_type)
@@ -453,53 +523,98 @@ class MissionServer:
         upload = self._uploads.get(mission_type)
         if upload is None:
             return self._late_item(item, mission_type, src)
-        if upload.source.station != src.station:
-            return [self._ack(src, mavlink.MAV_MISSION_DENIED, mission_type)]
-        if item.seq < upload.expected:
-            return []  # a duplicate; harmless
-        if item.seq >= upload.count:
-            del self._uploads[mission_type]
-            return [self._ack(src, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)]
-        if item.seq > upload.expected:
-            # Out of sequence: drop it and ask again for the one we need.
-            upload.deadline = now + self._item_timeout(upload)
-            return [self._request(upload)]
-        if self.has_home(mission_type) and item.seq == 0:
-            item = self._home().renumbered(0)  # whatever comes as seq 0 is replaced by home
+        transfer = self.transfer
+        if transfer.nack_wrong_seq:
+            # MissionItemProtocol::handle_mission_item: the seq is checked before the sender, and
+            # either refusal goes out on the uploader's link; the upload goes on.
+            if item.seq != upload.expected:
+                return [self._ack(src, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type, peer=upload.source.peer)]
+            if upload.source.station != src.station:
+                return [self._ack(src, mavlink.MAV_MISSION_DENIED, mission_type, peer=upload.source.peer)]
         else:
-            first_seq = 1 if self.has_home(mission_type) else 0
-            result = check_item(item, mission_type, upload.count, first_seq)
-            if result != ACCEPTED:
-                del self._uploads[mission_type]
-                log.info("%s item %d refused: %s", mission_type.name, item.seq, _result_name(result))
-                return [self._ack(src, result, mission_type)]
-        upload.items.append(item)
-        upload.retries_left = self.timeouts.retries
+            if upload.source.station != src.station:
+                return [self._ack(src, mavlink.MAV_MISSION_DENIED, mission_type)]
+            if item.seq < upload.expected:
+                return []  # a duplicate; harmless
+            if item.seq >= upload.count:
+                self._end_upload(upload)
+                return [self._ack(src, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)]
+            if item.seq > upload.expected:
+                # Out of sequence: drop it and ask again for the one we need.
+                upload.deadline = now + self._item_timeout(upload)
+                return [self._request(upload)]
+        first_seq = self.profile.first_seq if mission_type is MissionType.MISSION else 0
+        result, stored = self._check(item, mission_type, upload.count, first_seq)
+        if result != ACCEPTED:
+            self._end_upload(upload)
+            log.info("%s item %d refused: %s", mission_type.name, item.seq, _result_name(result))
+            return [self._ack(src, result, mission_type)]
+        assert stored is not None
+        if self._plan(mission_type).write_through:
+            slots = self._stored[mission_type]
+            self._stored[mission_type] = slots[: item.seq] + (stored,) + slots[item.seq + 1 :]
+            upload.written = True
+        else:
+            upload.items.append(stored)
+        upload.expected += 1
+        upload.retries_left = transfer.retries
+        upload.last_item_s = now
         upload.source = src  # replies follow the station if its address changed
         if upload.expected < upload.count:
             upload.deadline = now + self._item_timeout(upload)
             return [self._request(upload)]
         return self._finish(upload, now)
 
+    def _check(self, item: MissionItem, mission_type: MissionType, count: int, first_seq: int) -> tuple[int, MissionItem | None]:
+        storage = self._plan(mission_type).storage
+        if storage is None:
+            if self.has_home(mission_type) and item.seq == 0:
+                return ACCEPTED, item
+            result = check_item(item, mission_type, count, first_seq)
+            return result, item if result == ACCEPTED else None
+        stored = storage.store(item)
+        if stored.result == ACCEPTED and item.command == mavlink.MAV_CMD_DO_JUMP:
+            # MissionItemProtocol_Waypoints: the target must be an item of the new mission, not home
+            target = int(item.param1) if math.isfinite(item.param1) else -1
+            if not first_seq <= target < count:
+                return mavlink.MAV_MISSION_ERROR, None
+        return stored.result, stored.item
+
     def _finish(self, upload: _Upload, now: float) -> list[Outgoing]:
         mission_type = upload.mission_type
         del self._uploads[mission_type]
-        items = tuple(upload.items)
-        if self.has_home(mission_type):
-            items = items[1:]
-        result = check_plan(items, mission_type)
-        if result != ACCEPTED:
-            log.info("%s upload refused: %s", mission_type.name, _result_name(result))
-            return [self._ack(upload.source, result, mission_type)]
-        self._commit(mission_type, items)
+        plan = self._plan(mission_type)
+        if plan.write_through:
+            self._commit(mission_type, self._stored[mission_type])
+        else:
+            items = tuple(upload.items)
+            result = check_plan(items[1:] if self.has_home(mission_type) else items, mission_type)
+            if result == ACCEPTED and plan.storage is not None and not plan.storage.check_position:
+                # AC_PolyFence::write_fence checks the positions of the whole plan: ERROR
+                if any(not (-_LAT_LIMIT_E7 <= it.x <= _LAT_LIMIT_E7 and -_LON_LIMIT_E7 <= it.y <= _LON_LIMIT_E7) for it in items):
+                    result = mavlink.MAV_MISSION_ERROR
+            if result != ACCEPTED:
+                log.info("%s upload refused: %s", mission_type.name, _result_name(result))
+                return [self._ack(upload.source, result, mission_type)]
+            self._commit(mission_type, items)
         ack = self._ack(upload.source, ACCEPTED, mission_type, self._ids[mission_type])
-        self._finished[mission_type] = _FinishedUpload(
-            upload.source.station, upload.count, ack.msg, now + self.timeouts.final_ack_memory_s
-        )
+        if not self.transfer.nack_stray_item:
+            self._finished[mission_type] = _FinishedUpload(upload.source.station, upload.count, ack.msg, now + FINAL_ACK_MEMORY_S)
         log.info("%s of %d items accepted", mission_type.name, upload.count)
-        return [ack]
+        out = [ack]
+        if plan.received_text:
+            out.insert(0, Outgoing(statustext(mavlink.MAV_SEVERITY_INFO, plan.received_text), upload.source.peer))
+        return out
+
+    def _end_upload(self, upload: _Upload) -> None:
+        """An upload that will not finish: what it wrote through stays (ArduPilot)."""
+        self._uploads.pop(upload.mission_type, None)
+        if upload.written:
+            self._commit(upload.mission_type, self._stored[upload.mission_type])
 
     def _late_item(self, item: MissionItem, mission_type: MissionType, src: Source) -> list[Outgoing]:
+        if self.transfer.nack_stray_item:
+            return [self._ack(src, mavlink.MAV_MISSION_ERROR, mission_type)]
         done = self._finished.get(mission_type)
         if done is not None and done.station == src.station and item.seq == done.count - 1:
             # The station did not get our final ACK and sent its last item again.
@@ -509,48 +624,73 @@ class MissionServer:
 
     def _commit(self, mission_type: MissionType, items: tuple[MissionItem, ...]) -> None:
         self._stored[mission_type] = items
-        self._ids[mission_type] = opaque_id(items)
+        self._ids[mission_type] = opaque_id(self.stored(mission_type)) if items else 0
         self._revision[mission_type] += 1
 
     def _item_timeout(self, upload: _Upload) -> float:
-        return self.timeouts.first_item_s if upload.expected == 0 else self.timeouts.item_s
+        return self.transfer.first_item_s if upload.expected == 0 else self.transfer.item_s
 
     def _request(self, upload: _Upload) -> Outgoing:
         src = upload.source
-        msg = mavlink.MAVLink_mission_request_int_message(src.sysid, src.compid, upload.expected, upload.mission_type)
-        return Outgoing(msg, src.peer)
+        cls = (
+            mavlink.MAVLink_mission_request_message
+            if self.transfer.request_msg == "MISSION_REQUEST"
+            else mavlink.MAVLink_mission_request_int_message
+        )
+        return Outgoing(cls(src.sysid, src.compid, upload.expected, upload.mission_type), src.peer)
 
-    def _ack(self, src: Source, result: int, mission_type: int, plan_id: int = 0) -> Outgoing:
-        return Outgoing(MissionAckMessage(src.sysid, src.compid, result, int(mission_type), plan_id), src.peer)
+    def _ack(self, src: Source, result: int, mission_type: int, plan_id: int = 0, peer: Any = None) -> Outgoing:
+        msg = MissionAckMessage(src.sysid, src.compid, result, int(mission_type), plan_id)
+        return Outgoing(msg, src.peer if peer is None else peer)
 
     # ------------------------------------------------------------------ download
+
+    def _denied_while_receiving(self, mission_type: MissionType, src: Source) -> list[Outgoing] | None:
+        if not self.transfer.download_during_upload and mission_type in self._uploads:
+            return [self._ack(src, mavlink.MAV_MISSION_DENIED, mission_type)]
+        return None
 
     def _on_request_list(self, msg: Any, src: Source, now: float) -> list[Outgoing]:
         mission_type = mission_type_of(msg.mission_type)
         if mission_type is None:
             return [self._ack(src, mavlink.MAV_MISSION_UNSUPPORTED, msg.mission_type)]
+        denied = self._denied_while_receiving(mission_type, src)
+        if denied is not None:
+            return denied
         items = self.items(mission_type)
-        self._snapshots[(src.station, mission_type)] = _Snapshot(items, now + self.timeouts.download_idle_s)
+        self._snapshots[(src.station, mission_type)] = _Snapshot(items, now + DOWNLOAD_IDLE_S)
         count = MissionCountMessage(src.sysid, src.compid, len(items), mission_type, self._ids[mission_type])
         return [Outgoing(count, src.peer)]
 
     def _on_request(self, msg: Any, src: Source, now: float) -> list[Outgoing]:
-        # MISSION_REQUEST (deprecated) is answered like MISSION_REQUEST_INT, with
-        # MISSION_ITEM_INT, as the mission page says.
         mission_type = mission_type_of(msg.mission_type)
         if mission_type is None:
             return [self._ack(src, mavlink.MAV_MISSION_UNSUPPORTED, msg.mission_type)]
+        denied = self._denied_while_receiving(mission_type, src)
+        if denied is not None:
+            return denied
         key = (src.station, mission_type)
         snap = self._snapshots.get(key)
         if snap is not None:
             items = snap.items
-            self._snapshots[key] = _Snapshot(items, now + self.timeouts.download_idle_s)
+            self._snapshots[key] = _Snapshot(items, now + DOWNLOAD_IDLE_S)
         else:
             items = self.items(mission_type)
         seq = int(msg.seq)
-        if not 0 <= seq < len(items):
-            return [self._ack(src, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)]
-        return [Outgoing(item_message(items[seq], src.sysid, src.compid), src.peer)]
+        if self.has_home(mission_type) and seq == 0:
+            item = self.home_item()  # home can always be read, even with no mission
+        elif 0 <= seq < len(items):
+            item = items[seq]
+        else:
+            out = []
+            if self.transfer.past_end_count:
+                count = MissionCountMessage(src.sysid, src.compid, len(items), mission_type, self._ids[mission_type])
+                out.append(Outgoing(count, src.peer))
+            return [*out, self._ack(src, self.transfer.past_end_result, mission_type)]
+        legacy = msg.get_msgId() == mavlink.MAVLINK_MSG_ID_MISSION_REQUEST and self.transfer.legacy_download_items
+        if legacy:
+            return [Outgoing(legacy_item_message(item, src.sysid, src.compid, self.transfer.unscaled_legacy_commands), src.peer)]
+        return [Outgoing(item_message(item, src.sysid, src.compid), src.peer)]
 
     def _on_ack(self, msg: Any, src: Source, now: float) -> list[Outgoing]:
         mission_type = mission_type_of(msg.mission_type)
@@ -558,15 +698,15 @@ class MissionServer:
             return []
         self._snapshots.pop((src.station, mission_type), None)
         upload = self._uploads.get(mission_type)
-        if upload is not None and upload.source.station == src.station and msg.type != ACCEPTED:
+        if self.transfer.gcs_ack_cancels and upload is not None and upload.source.station == src.station and msg.type != ACCEPTED:
             log.info("%s upload cancelled by the ground station (%s)", mission_type.name, _result_name(msg.type))
-            del self._uploads[mission_type]
+            self._end_upload(upload)
         return []
 
     # ------------------------------------------------------------------ clear
 
     def _on_clear_all(self, msg: Any, src: Source, now: float) -> list[Outgoing]:
-        if msg.mission_type == MISSION_TYPE_ALL:
+        if msg.mission_type == MISSION_TYPE_ALL and self.transfer.clear_all_types:
             types = list(MissionType)
         else:
             mission_type = mission_type_of(msg.mission_type)
@@ -576,7 +716,14 @@ class MissionServer:
         for mission_type in types:
             upload = self._uploads.get(mission_type)
             if upload is not None and upload.source.station != src.station:
-                return [self._ack(src, mavlink.MAV_MISSION_DENIED, msg.mission_type)]
+                denied = self._ack(src, mavlink.MAV_MISSION_DENIED, msg.mission_type)
+                if self.transfer.nack_wrong_seq:
+                    # [SITL] ArduPilot 4.8 answers a second station with DENIED, then ERROR
+                    return [denied, self._ack(src, mavlink.MAV_MISSION_ERROR, msg.mission_type)]
+                return [denied]
+        if MissionType.MISSION in types and self.has_home(MissionType.MISSION) and self._mission_running():
+            # AP_Mission::clear refuses while the mission runs
+            return [self._ack(src, mavlink.MAV_MISSION_ERROR, msg.mission_type)]
         for mission_type in types:
             self._uploads.pop(mission_type, None)
             self._commit(mission_type, ())

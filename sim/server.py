@@ -95,7 +95,7 @@ class SimulatorCore:
                     firmware=config.firmware,
                     home=(lat, lon, alt0),
                     max_items=config.max_items,
-                    gps_fix_after_s=config.gps_fix_after_s,
+                    ready_after_s=config.ready_after_s,
                     max_stream_rate_hz=config.telemetry_max_hz,
                 )
             )

@@ -58,6 +58,26 @@ class Station:
     def hello(self) -> None:
         self.send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
 
+    def request_streams(self, rate_hz: int = 4, target: int = 1) -> None:
+        """Ask for telemetry as a ground station does: ArduPilot sends none until asked
+        (REQUEST_DATA_STREAM for all streams, and EXTENDED_SYS_STATE by its interval)."""
+        self.send(mavlink.MAVLink_request_data_stream_message(target, 1, mavlink.MAV_DATA_STREAM_ALL, rate_hz, 1))
+        self.send(
+            mavlink.MAVLink_command_long_message(
+                target,
+                1,
+                mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                0,
+                mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+                1e6 / rate_hz,
+                0,
+                0,
+                0,
+                0,
+                0,
+            )
+        )
+
     def recv(self, types: str | list[str], timeout: float = 5.0, sysid: int | None = None, cond: Any = None) -> Any:
         end = time.monotonic() + timeout
         names = [types] if isinstance(types, str) else types
@@ -98,6 +118,8 @@ class Station:
             if msg.get_srcSystem() != target or msg.mission_type != mission_type:
                 continue
             if msg.get_type() == "MISSION_ACK":
+                if msg.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:
+                    continue  # ArduPilot's answer to a duplicate item: the upload goes on
                 return msg
             last = item_message(items[msg.seq], target, 1)
             self.send(last)

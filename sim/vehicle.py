@@ -713,6 +713,9 @@ class MissionRunner:
             else:
                 self._events.append(MissionEvent(EventKind.ITEM_REACHED, self.current))
                 self._advance()
+                # DO items after a reached NAV item run in the same cycle, as AP_Mission's
+                # update() does, so their events come with the NAV item's.
+                self._load()
         events, self._events = self._events, []
         return events
 

@@ -117,7 +117,7 @@ def upload(
         acks = of_type(out, "MISSION_ACK")
         if acks:
             return acks[-1], everything
-        requests = of_type(out, "MISSION_REQUEST_INT")
+        requests = of_type(out, "MISSION_REQUEST_INT") + of_type(out, "MISSION_REQUEST")
         assert requests, f"no request or ack in {out}"
         seq = requests[-1].seq
         out = server.receive(wire(to_msg(by_seq[seq]), src), src, now)

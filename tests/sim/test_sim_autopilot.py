@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -11,8 +12,8 @@ from sim_helpers import GCS, HOME, count_msg, of_type, square_mission, to_msg
 
 from sim.autopilot import Autopilot, AutopilotConfig, Behaviour
 from sim.codec import extension_fields
+from sim.firmware import profile as firmware_profile
 from sim.items import Firmware, MissionType, Outgoing, VehicleType
-from sim.missions import TransferTimeouts
 
 M = mavlink
 
@@ -67,16 +68,26 @@ def test_messages_for_other_systems_are_not_accepted() -> None:
     assert not ap.accepts(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
 
 
-def test_arming_needs_a_position() -> None:
-    ap = autopilot(gps_fix_after_s=2.0)
-    result, out = command(ap, M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-    assert result == M.MAV_RESULT_DENIED and not ap.armed
-    assert "3D Fix" in of_type(out, "STATUSTEXT")[0].text
+def test_arming_waits_for_the_ekf_and_gps_as_on_ardupilot() -> None:
+    ap = autopilot(ready_after_s=10.0)
     assert ap.heartbeat().system_status == M.MAV_STATE_BOOT
-    fly(ap, 2.5)
-    assert command(ap, M.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0] == M.MAV_RESULT_ACCEPTED
+    seen = []
+    for _ in range(12):
+        result, out = command(ap, M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        if result == M.MAV_RESULT_ACCEPTED:
+            break
+        (text,) = of_type(out, "STATUSTEXT")
+        assert result == M.MAV_RESULT_FAILED and not ap.armed  # SITL: FAILED, CRITICAL "Arm: ..."
+        assert text.severity == M.MAV_SEVERITY_CRITICAL and text.text.startswith("Arm: ")
+        seen.append(text.text)
+        fly(ap, 1.0)
+    assert ap.armed and ap.time_s == pytest.approx(10.0, abs=0.1)
+    assert seen[:3] == ["Arm: System not initialised"] * 2 + ["Arm: AHRS: EKF3 still initialising"]
+    assert seen[-1] == "Arm: Need Position Estimate"
+    assert [t.text for t in of_type(out, "STATUSTEXT")] == ["Arming motors"] and of_type(out, "HOME_POSITION")
     hb = ap.heartbeat()
-    assert hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED and hb.system_status == M.MAV_STATE_ACTIVE
+    # armed on the ground: STANDBY, ACTIVE only once airborne (SITL)
+    assert hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED and hb.system_status == M.MAV_STATE_STANDBY
 
 
 def test_disarm_in_flight_is_denied_unless_forced() -> None:
@@ -154,7 +165,7 @@ def test_set_mode_message_is_acknowledged_like_ardupilot() -> None:
 @pytest.mark.parametrize(
     "params, result",
     [
-        ((1, 99), M.MAV_RESULT_UNSUPPORTED),  # no such mode
+        ((1, 99), M.MAV_RESULT_FAILED),  # no such mode (SITL: FAILED, "No such mode 99")
         ((0, 4), M.MAV_RESULT_UNSUPPORTED),  # not a custom mode
         ((1, 3), M.MAV_RESULT_FAILED),  # AUTO without a mission
     ],
@@ -177,7 +188,7 @@ def test_command_int_is_answered() -> None:
 
 
 def test_autopilot_version_and_message_intervals() -> None:
-    ap = autopilot()
+    ap = autopilot("px4")
     result, out = command(ap, M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
     (version,) = of_type(out, "AUTOPILOT_VERSION")
     assert result == M.MAV_RESULT_ACCEPTED
@@ -194,12 +205,56 @@ def test_autopilot_version_and_message_intervals() -> None:
     assert command(ap, M.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 100)[0] == M.MAV_RESULT_UNSUPPORTED
 
 
+def test_ardupilot_message_interval_commands() -> None:
+    """SITL: SET_MESSAGE_INTERVAL is answered with the ACK alone, GET with MESSAGE_INTERVAL
+    before the ACK; an unknown message is DENIED, an unknown REQUEST_MESSAGE FAILED."""
+    ap = autopilot()
+    mid = M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
+    result, out = command(ap, M.MAV_CMD_SET_MESSAGE_INTERVAL, mid, 250_000)
+    assert result == M.MAV_RESULT_ACCEPTED and not of_type(out, "MESSAGE_INTERVAL")
+    out = ap.handle(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_GET_MESSAGE_INTERVAL, 0, mid, 0, 0, 0, 0, 0, 0), GCS, 0.0)
+    assert [o.msg.get_type() for o in out] == ["MESSAGE_INTERVAL", "COMMAND_ACK"] and out[0].msg.interval_us == 250_000
+    result, out = command(ap, M.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 100)
+    assert result == M.MAV_RESULT_DENIED and "9999" in of_type(out, "STATUSTEXT")[0].text
+    assert command(ap, M.MAV_CMD_SET_MESSAGE_INTERVAL, mid, -5)[0] == M.MAV_RESULT_DENIED
+    assert command(ap, M.MAV_CMD_REQUEST_MESSAGE, 9999)[0] == M.MAV_RESULT_FAILED
+
+
+def _ardupilot_streams(ap: Autopilot, seconds: float) -> set[str]:
+    out: list[Outgoing] = []
+    for _ in range(round(seconds * 20)):
+        fly(ap, 0.05, dt=0.05)
+        out += ap.poll(ap.time_s)
+    return {o.msg.get_type() for o in out}
+
+
+def test_ardupilot_streams_nothing_until_asked() -> None:
+    ap = autopilot()
+    assert _ardupilot_streams(ap, 5.0) == {"HEARTBEAT"}
+    ap.handle(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_POSITION, 4, 1), GCS, 0.0)
+    assert _ardupilot_streams(ap, 2.0) == {"HEARTBEAT", "GLOBAL_POSITION_INT"}
+    ap.handle(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_ALL, 2, 1), GCS, 0.0)
+    # EXTENDED_SYS_STATE is in no stream: only its interval starts it
+    assert _ardupilot_streams(ap, 2.0) == {
+        "HEARTBEAT",
+        "GLOBAL_POSITION_INT",
+        "SYS_STATUS",
+        "GPS_RAW_INT",
+        "MISSION_CURRENT",
+        "ATTITUDE",
+        "VFR_HUD",
+    }
+    ap.handle(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_ALL, 0, 0), GCS, 0.0)
+    _ardupilot_streams(ap, 1.0)
+    assert _ardupilot_streams(ap, 2.0) == {"HEARTBEAT"}
+
+
 def _count(out: list[Outgoing], name: str) -> int:
     return sum(1 for o in out if o.msg.get_type() == name)
 
 
 def test_streams_run_in_sim_time_capped_at_a_wall_rate() -> None:
-    ap = autopilot()
+    ap = autopilot("px4")  # PX4 streams by default
     out: list[Outgoing] = []
     # 10 wall seconds at 100x: 1000 simulated seconds, polled at 50 Hz.
     for k in range(500):
@@ -218,7 +273,7 @@ def test_streams_run_in_sim_time_capped_at_a_wall_rate() -> None:
 
 
 def test_streams_follow_sim_time_at_real_time() -> None:
-    ap = autopilot()
+    ap = autopilot("px4")
     out: list[Outgoing] = []
     for k in range(200):  # 10 s at 1x, polled at 20 Hz
         fly(ap, 0.05, dt=0.05)
@@ -236,7 +291,9 @@ def test_streams_slow_down_while_an_upload_is_received_as_on_ardupilot(firmware:
             out += ap.poll(start_s + k * 0.05)
         return out
 
-    ap = autopilot(firmware, timeouts=TransferTimeouts(first_item_s=100.0))
+    transfer = dataclasses.replace(firmware_profile(firmware, "copter").transfer, first_item_s=100.0, cancel_after_s=None)
+    ap = autopilot(firmware, transfer=transfer)
+    ap.handle(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_ALL, 4, 1), GCS, 0.0)  # ArduPilot: ask
     ap.handle(count_msg(5), GCS, 0.0)  # an upload starts and waits for its first item
     receiving = ten_seconds(ap, 0.0)
     assert ap.missions.receiving
@@ -261,14 +318,43 @@ def test_mission_flight_reports_progress_and_disarms(firmware: str) -> None:
     first = 1 if firmware == "ardupilot" else 0
     n = len(ap.mission_items())
     assert [m.seq for m in of_type(out, "MISSION_ITEM_REACHED")] == list(range(first, n))
-    currents = of_type(out, "MISSION_CURRENT")
-    assert [m.seq for m in currents][:2] == [first, first + 1]
-    assert currents[-1].mission_state == M.MISSION_STATE_COMPLETE
-    assert currents[-1].total == n - first
-    ids = extension_fields(_decoded(ap.mission_current()))
+    current = ap.mission_current()
+    assert current.mission_state == M.MISSION_STATE_COMPLETE and current.total == n - first
+    ids = extension_fields(_decoded(current))
     assert ids["mission_id"] == ap.missions.opaque_id(MissionType.MISSION) != 0
     assert not ap.armed and ap.vehicle.landed and ap.mission_complete
-    assert any("Mission complete" in m.text for m in of_type(out, "STATUSTEXT"))
+    texts = [m.text for m in of_type(out, "STATUSTEXT")]
+    if firmware == "px4":
+        currents = of_type(out, "MISSION_CURRENT")
+        assert [m.seq for m in currents][:2] == [first, first + 1]
+        assert "Mission complete" in texts
+    else:
+        # SITL: no MISSION_CURRENT unless streamed; a text as each item starts and as each waypoint
+        # is reached; "Disarming motors" once the landing detector has seen the ground
+        assert not of_type(out, "MISSION_CURRENT")
+        assert texts[:3] == ["Mission: 1 Takeoff", "Mission: 2 WP", "Reached command #2"]
+        assert texts[-1] == "Disarming motors" and "Mission complete" not in texts
+
+
+def test_ardupilot_land_ending_mission_never_completes_and_starts_over() -> None:
+    """SITL: NAV_LAND gets no MISSION_ITEM_REACHED; after the disarm the mission restarts at 1."""
+    ap = autopilot()
+    items = square_mission(2, side_m=30)
+    items[-1] = dataclasses.replace(items[-1], command=M.MAV_CMD_NAV_LAND, x=items[-2].x, y=items[-2].y)
+    out = started(ap, items)
+    states = []
+    for _ in range(3000):
+        out += ap.step(0.1)
+        states.append((ap.vehicle.landed, ap.armed, ap.extended_sys_state().landed_state))
+        if not ap.armed:
+            break
+    reached = [m.seq for m in of_type(out, "MISSION_ITEM_REACHED")]
+    assert len(items) - 1 not in reached and not ap.mission_complete
+    # the landing detector: ON_GROUND and still armed for a while before the disarm
+    assert sum(1 for landed, armed, _ in states if landed and armed) >= 25
+    current = ap.mission_current()
+    assert (current.seq, current.mission_state) == (1, M.MISSION_STATE_ACTIVE)
+    assert [m.text for m in of_type(out, "STATUSTEXT")][-2:] == ["Disarming motors", "Mission: 1 Takeoff"]
 
 
 def _decoded(msg: Any) -> Any:
@@ -290,8 +376,8 @@ def test_set_current_refused_out_of_range() -> None:
     ap = autopilot()
     upload(ap, square_mission(2))
     out = ap.handle(M.MAVLink_mission_set_current_message(1, 1, 50), GCS, 0.0)
-    assert not of_type(out, "MISSION_CURRENT") and of_type(out, "STATUSTEXT")
-    assert command(ap, M.MAV_CMD_DO_SET_MISSION_CURRENT, 50)[0] == M.MAV_RESULT_FAILED
+    assert out == []  # SITL: no answer at all
+    assert command(ap, M.MAV_CMD_DO_SET_MISSION_CURRENT, 50)[0] == M.MAV_RESULT_DENIED
     assert command(ap, M.MAV_CMD_DO_SET_MISSION_CURRENT, 0)[0] == M.MAV_RESULT_ACCEPTED
     assert ap.current_seq == 1  # ArduPilot: seq 0 is home
 
@@ -340,11 +426,20 @@ def test_new_mission_while_flying_auto_restarts_it() -> None:
     assert not ap.armed
 
 
-def test_clearing_the_mission_in_auto_holds_position() -> None:
+def test_ardupilot_refuses_to_clear_the_mission_it_flies() -> None:
     ap = flying_a_square()
     fly(ap, 20)
+    out = ap.handle(M.MAVLink_mission_clear_all_message(1, 1, 0), GCS, 0.0)
+    assert of_type(out, "MISSION_ACK")[0].type == M.MAV_MISSION_ERROR  # AP_Mission::clear while running
+    assert ap.mode.name == "AUTO" and len(ap.mission_items()) == 7
+
+
+def test_clearing_the_mission_in_auto_holds_position() -> None:
+    ap = autopilot("px4")
+    started(ap, square_mission(4, side_m=80, home_item=False))
+    fly(ap, 20)
     ap.handle(M.MAVLink_mission_clear_all_message(1, 1, 0), GCS, 0.0)
-    assert ap.mode.name == "LOITER"
+    assert ap.mode.name == "AUTO.LOITER"
     where = (ap.vehicle.north_m, ap.vehicle.east_m)
     fly(ap, 20)
     assert math.hypot(ap.vehicle.north_m - where[0], ap.vehicle.east_m - where[1]) < 20

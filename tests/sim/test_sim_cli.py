@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 import signal
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -87,7 +88,7 @@ def test_options_become_the_config(tmp_path: Path) -> None:
             "57600",
             "--seed",
             "9",
-            "--gps-delay",
+            "--ready-after",
             "3",
             "--telemetry-max-hz",
             "25",
@@ -110,7 +111,7 @@ def test_options_become_the_config(tmp_path: Path) -> None:
         delay_ms=40.0,
         baud=57600,
         seed=9,
-        gps_fix_after_s=3.0,
+        ready_after_s=3.0,
         telemetry_max_hz=25.0,
     )
 
@@ -145,3 +146,16 @@ def test_python_m_sim_prints_where_it_listens_and_stops_cleanly(listen: str, sch
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+@pytest.mark.parametrize("scheme", ["tcpin", "udpin"])
+def test_a_taken_port_exits_4_with_one_line(scheme: str, capsys: pytest.CaptureFixture[str]) -> None:
+    kind = socket.SOCK_STREAM if scheme == "tcpin" else socket.SOCK_DGRAM
+    with socket.socket(socket.AF_INET, kind) as taken:
+        taken.bind(("127.0.0.1", 0))
+        if kind == socket.SOCK_STREAM:
+            taken.listen(1)
+        port = taken.getsockname()[1]
+        assert main(["--listen", f"{scheme}:127.0.0.1:{port}"]) == 4
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "port is taken" in err and str(port) in err and "Traceback" not in err

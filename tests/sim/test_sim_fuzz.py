@@ -217,7 +217,10 @@ def test_every_command_with_wild_parameters(
     else:
         msg = M.MAVLink_command_long_message(1, 1, command, 0, *params)
     out = ap.handle(msg, GCS, 0.0)
-    assert out[0].msg.get_type() == "COMMAND_ACK" and out[0].msg.command == command
+    # (MESSAGE_INTERVAL goes out while the command is handled, before its ACK)
+    acks = [o.msg for o in out if o.msg.get_type() == "COMMAND_ACK"]
+    assert len(acks) == 1 and acks[0].command == command
+    assert all(o.msg.get_type() == "MESSAGE_INTERVAL" for o in out[: out.index(next(o for o in out if o.msg is acks[0]))])
     for k in range(50):
         out += ap.step(0.1) + ap.poll(k * 0.1)
     packable(out)

@@ -6,6 +6,7 @@ and QGroundControl MockLink's failure modes, seen from the vehicle.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from typing import Any
@@ -27,15 +28,17 @@ from sim_helpers import (
     wire,
 )
 
-from sim.codec import extension_fields
-from sim.items import Firmware, MissionItem, MissionType, opaque_id
-from sim.missions import MissionServer, TransferTimeouts, UploadPhase
+from sim.firmware import TransferPolicy
+from sim.items import Firmware, MissionItem, MissionType, Outgoing
+from sim.missions import MissionServer, UploadPhase
 
 M = mavlink
 HOME_ITEM = item(0, HOME[0], HOME[1], HOME[2], frame=M.MAV_FRAME_GLOBAL)
 
 
-def server(firmware: Firmware = Firmware.ARDUPILOT, max_items: int = 50) -> MissionServer:
+def server(firmware: Firmware = Firmware.PX4, max_items: int = 50) -> MissionServer:
+    """A mission server; PX4 unless asked: it follows the mission page's rules (atomic uploads,
+    retries) that most tests here are about. ArduPilot's rules have their own tests below."""
     return MissionServer(firmware, max_items=max_items, home=lambda: HOME_ITEM)
 
 
@@ -61,76 +64,195 @@ def test_mission_round_trip(firmware: Firmware) -> None:
     assert ack.type == M.MAV_MISSION_ACCEPTED
     got = download(srv)
     if firmware is Firmware.ARDUPILOT:
+        # home at seq 0; *_INT frames come back plain, RTL's MISSION frame as 0 (SITL)
         assert got[0] == HOME_ITEM
-        assert got[1:] == items[1:]
+        assert [it.frame for it in got[1:]] == [M.MAV_FRAME_GLOBAL_RELATIVE_ALT] * (len(items) - 2) + [0]
+        assert [(it.command, it.x, it.y, it.z) for it in got[1:]] == [(it.command, it.x, it.y, it.z) for it in items[1:]]
     else:
         assert got == items
 
 
-@pytest.mark.parametrize(
-    "mission_type, items",
-    [
-        (MissionType.FENCE, fence_items([triangle(), triangle(HOME[0] - 0.001)])),
-        (MissionType.RALLY, rally_items()),
-    ],
-    ids=["fence", "rally"],
-)
-def test_fence_and_rally_are_stored_apart(mission_type: MissionType, items: list) -> None:
-    srv = server()
-    mission = square_mission()
-    upload(srv, mission)
-    ack, _ = upload(srv, items, mission_type)
-    assert ack.type == M.MAV_MISSION_ACCEPTED and ack.mission_type == mission_type
-    assert download(srv, mission_type) == items
-    assert download(srv)[1:] == mission[1:]
-
-
-def test_opaque_id_in_final_ack_download_count() -> None:
-    srv = server(Firmware.PX4)
-    items = square_mission(home_item=False)
-    ack, _ = upload(srv, items)
-    plan_id = extension_fields(wire(ack))["opaque_id"]
-    assert plan_id == opaque_id(items) == srv.opaque_id(MissionType.MISSION) != 0
-    out = srv.receive(wire(M.MAVLink_mission_request_list_message(1, 1, 0)), GCS, 0.0)
-    (count,) = of_type(out, "MISSION_COUNT")
-    assert extension_fields(wire(count))["opaque_id"] == plan_id
-
-
-def test_legacy_mission_request_is_answered_with_item_int() -> None:
-    srv = server(Firmware.PX4)
-    items = square_mission(home_item=False)
-    upload(srv, items)
-    assert download(srv, legacy=True) == items
-
-
-def test_legacy_mission_item_upload_is_stored_as_int() -> None:
-    srv = server(Firmware.PX4)
-    srv.receive(wire(count_msg(1)), GCS, 0.0)
-    legacy = M.MAVLink_mission_item_message(
-        1, 1, 0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, 16, 0, 1, 0, 0, 0, 0, HOME[0], HOME[1], 30.0
-    )
-    out = srv.receive(wire(legacy), GCS, 0.0)
-    assert of_type(out, "MISSION_ACK")[0].type == M.MAV_MISSION_ACCEPTED
-    (stored,) = srv.items(MissionType.MISSION)
-    assert abs(stored.x - HOME[0] * 1e7) < 20 and abs(stored.y - HOME[1] * 1e7) < 20
-
-
 def test_ardupilot_seq0_is_replaced_by_home() -> None:
-    srv = server()
+    srv = server(Firmware.ARDUPILOT)
     items = square_mission()
     items[0] = item(0, 10.0, 10.0, 999.0)
     upload(srv, items)
     assert download(srv)[0] == HOME_ITEM
 
 
-@pytest.mark.parametrize("firmware, expected", [(Firmware.ARDUPILOT, 1), (Firmware.PX4, 0)])
+def test_ardupilot_home_is_zero_until_set_and_readable_without_a_mission() -> None:
+    home: list[MissionItem | None] = [None]
+    srv = MissionServer(Firmware.ARDUPILOT, home=lambda: home[0])
+    out = srv.receive(wire(M.MAVLink_mission_request_int_message(1, 1, 0, 0)), GCS, 0.0)
+    (zero,) = of_type(out, "MISSION_ITEM_INT")
+    assert (zero.x, zero.y, zero.z, zero.command) == (0, 0, 0.0, M.MAV_CMD_NAV_WAYPOINT)
+    home[0] = HOME_ITEM
+    out = srv.receive(wire(M.MAVLink_mission_request_int_message(1, 1, 0, 0)), GCS, 0.0)
+    assert of_type(out, "MISSION_ITEM_INT")[0].x == HOME_ITEM.x
+
+
+@pytest.mark.parametrize("firmware, expected", [(Firmware.ARDUPILOT, 0), (Firmware.PX4, 0)])
 def test_clear_all(firmware: Firmware, expected: int) -> None:
+    """After a clear ArduPilot reports count 0 (not 1: no home either)."""
     srv = server(firmware)
     upload(srv, square_mission(home_item=firmware is Firmware.ARDUPILOT))
     out = srv.receive(wire(M.MAVLink_mission_clear_all_message(1, 1, 0)), GCS, 0.0)
     assert of_type(out, "MISSION_ACK")[0].type == M.MAV_MISSION_ACCEPTED
     assert len(download(srv)) == expected
     assert srv.opaque_id(MissionType.MISSION) == 0
+
+
+# --------------------------------------------------------------------- ArduPilot's rules
+
+
+def ap_server(max_items: int = 650) -> MissionServer:
+    return MissionServer(Firmware.ARDUPILOT, max_items=max_items, home=lambda: HOME_ITEM)
+
+
+def numbered(n: int, base: int) -> list[MissionItem]:
+    """Home and n - 1 waypoints told apart by their hold time, base + seq."""
+    return [HOME_ITEM] + [item(i, params=(base + i, 0, 0, 0)) for i in range(1, n)]
+
+
+def start(srv: MissionServer, items: list[MissionItem], sent: int, src: Any = GCS, now: float = 0.0) -> list[Outgoing]:
+    """Start an upload and answer the first ``sent`` requests; returns the last output."""
+    out = srv.receive(wire(count_msg(len(items)), src), src, now)
+    for seq in range(sent):
+        out = srv.receive(wire(to_msg(items[seq]), src), src, now)
+    return out
+
+
+def hold_times(srv: MissionServer) -> list[float]:
+    return [it.param1 for it in download(srv)[1:]]
+
+
+@pytest.mark.parametrize(
+    "old, new, sent, expected",
+    [
+        # the issue's case, observed on SITL: 10 items, then 20 abandoned after 5
+        (10, 20, 5, [101, 102, 103, 104, 5, 6, 7, 8, 9]),
+        # a shorter upload cuts the mission to its count at once
+        (10, 5, 2, [201, 2, 3, 4]),
+        # a longer one appends past the old end
+        (10, 20, 14, [301 + i for i in range(13)]),
+    ],
+)
+def test_ardupilot_writes_items_through_as_they_arrive(old: int, new: int, sent: int, expected: list[int]) -> None:
+    srv = ap_server()
+    upload(srv, numbered(old, 0))
+    base = {5: 200, 20: 100 if sent == 5 else 300}[new]
+    start(srv, numbered(new, base), sent)
+    assert srv.upload_phase(MissionType.MISSION) is UploadPhase.RECEIVING
+    out = srv.poll(100.0)  # the station is gone: cancelled, what was written stays
+    assert of_type(out, "MISSION_ACK")[0].type == M.MAV_MISSION_OPERATION_CANCELLED
+    assert [t.text for t in of_type(out, "STATUSTEXT")] == ["Mission upload timeout"]
+    assert hold_times(srv) == [float(v) for v in expected]
+
+
+def test_ardupilot_refused_item_leaves_the_items_written_before_it() -> None:
+    srv = ap_server()
+    upload(srv, numbered(6, 0))
+    items = numbered(6, 50)
+    items[3] = item(3, 91.0)
+    ack, _ = upload(srv, items)
+    assert ack.type == M.MAV_MISSION_INVALID_PARAM5_X
+    assert hold_times(srv) == [51.0, 52.0, 3.0, 4.0, 5.0]
+
+
+def test_ardupilot_resends_each_second_and_cancels_eight_seconds_after_the_last_item() -> None:
+    srv = ap_server()
+    items = numbered(4, 0)
+    start(srv, items, 1, now=0.0)
+    requests, t, cancelled = [], 0.0, []
+    while not cancelled and t < 20:
+        t = round(t + 0.05, 2)
+        out = srv.poll(t)
+        requests += [(t, r.seq) for r in of_type(out, "MISSION_REQUEST")]
+        cancelled = of_type(out, "MISSION_ACK")
+    assert [seq for _, seq in requests] == [1] * 7 and requests[0][0] == pytest.approx(1.0, abs=0.06)
+    assert t == pytest.approx(8.0, abs=0.06) and cancelled[0].type == M.MAV_MISSION_OPERATION_CANCELLED
+
+
+def test_ardupilot_wrong_seq_is_nacked_and_the_upload_goes_on() -> None:
+    srv = ap_server()
+    items = numbered(4, 0)
+    start(srv, items, 2)
+    for wrong in (1, 3):  # a duplicate, and one ahead
+        out = srv.receive(wire(to_msg(items[wrong])), GCS, 0.0)
+        assert [a.type for a in of_type(out, "MISSION_ACK")] == [M.MAV_MISSION_INVALID_SEQUENCE]
+    # neither a cancel ACK from the uploader nor a download stops it; the download is DENIED
+    assert srv.receive(wire(M.MAVLink_mission_ack_message(1, 1, 15, 0)), GCS, 0.0) == []
+    out = srv.receive(wire(M.MAVLink_mission_request_list_message(1, 1, 0)), GCS, 0.0)
+    assert of_type(out, "MISSION_ACK")[0].type == M.MAV_MISSION_DENIED
+    out = srv.receive(wire(to_msg(items[2])), GCS, 0.0)
+    assert of_type(out, "MISSION_REQUEST")[0].seq == 3
+
+
+def test_ardupilot_second_station_is_denied_on_the_uploaders_link() -> None:
+    srv = ap_server()
+    items = numbered(4, 0)
+    start(srv, items, 1)
+    out = srv.receive(wire(to_msg(items[1]), OTHER_GCS), OTHER_GCS, 0.0)
+    (ack,) = out
+    assert ack.to == GCS.peer and ack.msg.type == M.MAV_MISSION_DENIED and ack.msg.target_system == OTHER_GCS.sysid
+    out = srv.receive(wire(M.MAVLink_mission_clear_all_message(1, 1, 0), OTHER_GCS), OTHER_GCS, 0.0)
+    assert [a.type for a in of_type(out, "MISSION_ACK")] == [M.MAV_MISSION_DENIED, M.MAV_MISSION_ERROR]
+    # the uploader's own clear ends its upload
+    out = srv.receive(wire(M.MAVLink_mission_clear_all_message(1, 1, 0)), GCS, 0.0)
+    assert of_type(out, "MISSION_ACK")[0].type == M.MAV_MISSION_ACCEPTED
+    out = srv.receive(wire(to_msg(items[1])), GCS, 0.0)
+    assert of_type(out, "MISSION_ACK")[0].type == M.MAV_MISSION_ERROR  # no upload any more
+
+
+def test_ardupilot_download_past_the_end_tells_the_count_and_legacy_request_gets_a_float_item() -> None:
+    srv = ap_server()
+    upload(srv, numbered(3, 0))
+    out = srv.receive(wire(M.MAVLink_mission_request_int_message(1, 1, 7, 0)), GCS, 0.0)
+    assert [o.msg.get_type() for o in out] == ["MISSION_COUNT", "MISSION_ACK"]
+    assert of_type(out, "MISSION_COUNT")[0].count == 3
+    assert of_type(out, "MISSION_ACK")[0].type == M.MAV_MISSION_INVALID_SEQUENCE
+    out = srv.receive(wire(M.MAVLink_mission_request_message(1, 1, 1, 0)), GCS, 0.0)
+    (legacy,) = of_type(out, "MISSION_ITEM")
+    assert legacy.x == pytest.approx(HOME[0], abs=1e-6)
+
+
+@pytest.mark.parametrize("mission_type, capacity", [(MissionType.MISSION, 650), (MissionType.FENCE, 70), (MissionType.RALLY, 46)])
+def test_ardupilot_capacities(mission_type: MissionType, capacity: int) -> None:
+    srv = ap_server()
+    for count, result in ((capacity + 1, M.MAV_MISSION_NO_SPACE), (capacity, None)):
+        out = srv.receive(wire(count_msg(count, mission_type)), GCS, 0.0)
+        acks = of_type(out, "MISSION_ACK")
+        assert (acks[0].type if acks else None) == result
+    assert f"Only {capacity} items" in of_type(srv.receive(wire(count_msg(999, mission_type)), GCS, 0.0), "STATUSTEXT")[0].text
+
+
+def test_ardupilot_refuses_uploads_in_the_first_seconds_of_boot() -> None:
+    clock = [0.0]
+    srv = MissionServer(Firmware.ARDUPILOT, home=lambda: HOME_ITEM, booting=lambda w: clock[0] < w)
+    out = srv.receive(wire(count_msg(3)), GCS, 0.0)
+    assert of_type(out, "MISSION_ACK")[0].type == M.MAV_MISSION_NO_SPACE
+    assert "Only 0 items" in of_type(out, "STATUSTEXT")[0].text
+    clock[0] = 2.0
+    assert upload(srv, numbered(3, 0))[0].type == M.MAV_MISSION_ACCEPTED
+
+
+def test_ardupilot_fence_is_atomic_and_rally_written_through() -> None:
+    srv = ap_server()
+    poly = fence_items([[(HOME[0], HOME[1]), (HOME[0] + 0.001, HOME[1]), (HOME[0], HOME[1] + 0.001)]])
+    upload(srv, poly, MissionType.FENCE)
+    start(srv, poly[:1] + poly[:1], 1)  # (a mission upload meanwhile does not matter)
+    out = srv.receive(wire(count_msg(3, MissionType.FENCE)), GCS, 0.0)
+    srv.receive(wire(to_msg(dataclasses.replace(poly[0], x=poly[0].x + 5))), GCS, 0.0)
+    srv.poll(100.0)
+    assert [it.x for it in download(srv, MissionType.FENCE)] == [it.x for it in poly]
+    rally = rally_items()
+    upload(srv, rally, MissionType.RALLY)
+    moved = [dataclasses.replace(r, z=r.z + 7.8) for r in rally]
+    srv.receive(wire(count_msg(3, MissionType.RALLY)), GCS, 0.0)
+    srv.receive(wire(to_msg(moved[0])), GCS, 0.0)
+    srv.poll(200.0)
+    assert [it.z for it in download(srv, MissionType.RALLY)] == [37.0, 30.0, 30.0]  # int16 metres
+    assert out
 
 
 def test_clear_all_types_at_once() -> None:
@@ -347,7 +469,7 @@ def test_lost_final_ack_is_sent_again_for_a_repeated_last_item() -> None:
 
 
 def test_requests_again_after_timeout_then_cancels() -> None:
-    timeouts = TransferTimeouts()
+    timeouts = TransferPolicy()
     srv = server()
     old = square_mission(2)
     upload(srv, old)

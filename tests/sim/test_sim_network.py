@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import socket
@@ -20,6 +21,7 @@ KEY = bytes(range(100, 132))
 
 
 def config(listen: str = "udpin:127.0.0.1:0", **kw: object) -> SimulatorConfig:
+    kw.setdefault("ready_after_s", 0.0)  # booted and ready: these tests arm at once
     return SimulatorConfig(listen=listen, home=HOME, **kw)  # type: ignore[arg-type]
 
 
@@ -48,6 +50,7 @@ def test_binds_loopback_and_reports_the_actual_port(sim: Simulator) -> None:
 
 
 def test_heartbeat_and_telemetry(gcs: Station) -> None:
+    gcs.request_streams()
     hb = gcs.recv("HEARTBEAT", sysid=1)
     assert hb.type == M.MAV_TYPE_QUADROTOR and hb.autopilot == M.MAV_AUTOPILOT_ARDUPILOTMEGA
     assert hb.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -83,10 +86,17 @@ def test_upload_download_all_three_types_and_clear(sim: Simulator, gcs: Station)
         assert extension_fields(ack)["opaque_id"] == v.opaque_id(mission_type) != 0
     for mission_type, items in plans.items():
         back = gcs.download(mission_type)
+        # ArduPilot gives *_INT frames back as the plain ones, MISSION_FRAME items with frame 0
+        # and no position, and fence and rally items with autocontinue 0 (SITL)
+        plain = {M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_MISSION: 0}
+        expected = [
+            dataclasses.replace(it, frame=plain.get(it.frame, it.frame), autocontinue=int(mission_type == 0))
+            for it in items
+        ]
         if mission_type is MissionType.MISSION:
-            assert back[1:] == items[1:] and back[0].x == round(HOME[0] * 1e7)
+            assert back[1:] == expected[1:] and back[0].x == round(HOME[0] * 1e7)
         else:
-            assert back == items
+            assert back == expected
         assert v.mission(mission_type) == back
     gcs.send(M.MAVLink_mission_clear_all_message(1, 1, MissionType.FENCE))
     assert gcs.recv("MISSION_ACK", cond=lambda m: m.mission_type == 1).type == 0
@@ -103,8 +113,7 @@ def test_set_current(sim: Simulator, gcs: Station) -> None:
     gcs.recv("MISSION_CURRENT", cond=lambda m: m.seq == 2)
     assert sim.vehicle(1).current_seq == 2
     ack = gcs.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 40)
-    assert ack.result == M.MAV_RESULT_FAILED
-    assert "40" in gcs.recv("STATUSTEXT").text
+    assert ack.result == M.MAV_RESULT_DENIED  # ArduPilot: past the end, DENIED
 
 
 @pytest.mark.parametrize(
@@ -125,7 +134,9 @@ def test_arm_auto_fly_land(firmware: str, vehicle_type: str, listen: str) -> Non
         assert gcs.upload(items).type == M.MAV_MISSION_ACCEPTED
         assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
         hb = gcs.recv("HEARTBEAT", cond=lambda m: m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
-        assert hb.system_status == M.MAV_STATE_ACTIVE
+        # ArduPilot says ACTIVE only once airborne; PX4 as soon as it is armed
+        assert hb.system_status == (M.MAV_STATE_STANDBY if firmware == "ardupilot" else M.MAV_STATE_ACTIVE)
+        gcs.request_streams()
         ack = gcs.command(M.MAV_CMD_MISSION_START, 0, 0)
         assert ack.result == M.MAV_RESULT_ACCEPTED
         first = 1 if firmware == "ardupilot" else 0
@@ -173,7 +184,7 @@ def test_several_vehicles_on_one_link() -> None:
         while seen != {7, 8, 9}:
             seen.add(gcs.recv("HEARTBEAT").get_srcSystem())
         assert gcs.upload(square_mission(2), target=8).type == 0
-        assert [len(v.mission()) for v in s.vehicles()] == [1, 5, 1]
+        assert [len(v.mission()) for v in s.vehicles()] == [0, 5, 0]  # no mission: count 0, no home
         assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, target=9).result == 0
         assert [v.armed for v in s.vehicles()] == [False, False, True]
         # A system id nobody has is ignored: no ACK, nothing changes.
@@ -252,8 +263,9 @@ def test_lossy_link_upload_still_succeeds() -> None:
             gcs.hello()
         ack = gcs.upload(items, timeout=30, resend_s=0.3)
         assert ack.type == M.MAV_MISSION_ACCEPTED
-        assert s.vehicle().mission()[1:] == items[1:]
-        assert gcs.download(timeout=30)[1:] == items[1:]
+        stored = s.vehicle().mission()[1:]
+        assert [(it.command, it.x, it.y, it.z) for it in stored] == [(it.command, it.x, it.y, it.z) for it in items[1:]]
+        assert gcs.download(timeout=30)[1:] == stored
         ((inbound, outbound),) = s.call(lambda core: list(core.link_stats().values()))
         assert inbound.dropped > 0 and outbound.dropped > 0  # the link really was lossy
 
@@ -265,14 +277,16 @@ def test_second_station_denied_and_vanished_station_times_out() -> None:
         first.upload(square_mission(2))
         before = s.vehicle().mission()
         first.send(M.MAVLink_mission_count_message(1, 1, 5, 0))
-        first.recv("MISSION_REQUEST_INT", cond=lambda m: m.seq == 0)
+        first.recv("MISSION_REQUEST", cond=lambda m: m.seq == 0)  # ArduPilot asks with MISSION_REQUEST
         first.send(M.MAVLink_mission_item_int_message(1, 1, 0, 0, 16, 0, 1, 0, 0, 0, 0, 0, 0, 0))
-        first.recv("MISSION_REQUEST_INT", cond=lambda m: m.seq == 1)
+        first.recv("MISSION_REQUEST", cond=lambda m: m.seq == 1)
         second.send(M.MAVLink_mission_count_message(1, 1, 3, 0))
         assert second.recv("MISSION_ACK").type == M.MAV_MISSION_DENIED
-        # The first station goes quiet: the vehicle re-requests, then cancels.
+        # The first station goes quiet: the vehicle re-requests each second, then cancels
+        # 8 s after the last item.
         ack = first.recv("MISSION_ACK", timeout=15)
         assert ack.type == M.MAV_MISSION_OPERATION_CANCELLED
+        # written through: seq 0 (home) was rewritten, the rest of the old mission is still there
         assert s.vehicle().mission() == before
         assert second.upload(square_mission(3)).type == M.MAV_MISSION_ACCEPTED
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import queue
 import shutil
@@ -165,6 +166,10 @@ def test_mavsdk_uploads_downloads_arms_and_flies(firmware: str) -> None:
             mission_raw.upload_geofence([raw(it, False) for it in fence])
             mission_raw.upload_rally_points([raw(it, False) for it in rally])
             v = sim.vehicle()
+            if firmware == "ardupilot":
+                # as ArduPilot stores them (SITL): autocontinue 0, the rally point's INT frame plain
+                fence = [dataclasses.replace(f, autocontinue=0) for f in fence]
+                rally = [dataclasses.replace(r, autocontinue=0, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT) for r in rally]
             assert v.mission(MissionType.FENCE) == fence
             assert v.mission(MissionType.RALLY) == rally
             back = mission_raw.download_mission()

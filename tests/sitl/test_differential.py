@@ -1,0 +1,656 @@
+"""Differential tests: the bundled simulator's ArduPilot flavour against ArduPilot SITL.
+
+Each test runs one scripted exchange in raw pymavlink (no bcaca_mav) against both
+vehicles and compares the replies field by field. What must differ is
+normalised before the comparison:
+
+- positions: home and the vehicle's own position (the two start at the same home,
+  but SITL's EKF settles a few centimetres away), times and sequence numbers;
+- the source system/component (both are 1/1 here, but SITL's replies to a second
+  ground station are compared by type only);
+- messages the simulator does not build (AHRS, RAW_IMU, ... and SITL-only
+  STATUSTEXT such as "EKF3 IMU0 ..." or "SIM Hit ground"), which are dropped.
+
+``KNOWN`` lists the differences kept on purpose; the README's "Known differences
+from ArduPilot SITL" gives their reasons. Both vehicles run at SPEEDUP 10; one
+SITL and one simulator serve the whole module.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pytest
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from sim import Simulator, SimulatorConfig
+
+
+def _start_sitl() -> Callable[..., Any]:
+    """conftest's start_sitl (the test folders are not packages, so load it by path)."""
+    spec = importlib.util.spec_from_file_location("sitl_conftest_for_differential", Path(__file__).with_name("conftest.py"))
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module.start_sitl
+
+
+start_sitl = _start_sitl()
+
+M = mavlink
+SPEEDUP = 10.0
+HOME = (-35.363261, 149.165230, 584.0)  # start.sh's default home
+LAT, LON = round(HOME[0] * 1e7), round(HOME[1] * 1e7)
+# Replies that are not part of any exchange: the link's own chatter.
+NOISE = {"HEARTBEAT", "TIMESYNC", "PARAM_VALUE", "BAD_DATA", "TERRAIN_REQUEST", "GPS_GLOBAL_ORIGIN"}
+# Messages the simulator builds; SITL's others (AHRS, RAW_IMU, ...) are dropped before comparing.
+SIMULATED = {
+    "SYS_STATUS",
+    "GPS_RAW_INT",
+    "GLOBAL_POSITION_INT",
+    "ATTITUDE",
+    "VFR_HUD",
+    "EXTENDED_SYS_STATE",
+    "HOME_POSITION",
+    "MISSION_CURRENT",
+    "AUTOPILOT_VERSION",
+    "MESSAGE_INTERVAL",
+}
+# STATUSTEXT only SITL's simulated sensors produce.
+SITL_ONLY_TEXT = (
+    "EKF3",
+    "SIM Hit ground",
+    "AHRS:",
+    "GPS 1:",
+    "Barometer",
+    "Field Elevation",
+    "RC7:",
+    "ArduPilot Ready",
+    "Frame:",
+    "u-blox",
+)
+
+
+class Peer:
+    """A raw pymavlink ground station on one vehicle link."""
+
+    def __init__(self, url: str, sysid: int = 255, compid: int = 190) -> None:
+        conn = mavutil.mavlink_connection(
+            url, source_system=sysid, source_component=compid, dialect="ardupilotmega", autoreconnect=False
+        )
+        conn.mav = M.MAVLink(conn, srcSystem=sysid, srcComponent=compid)
+        conn.mav.robust_parsing = True
+        conn.WIRE_PROTOCOL_VERSION = "2.0"
+        self.conn = conn
+        msg = self.wait("HEARTBEAT", 30.0)
+        assert msg is not None, f"no HEARTBEAT from {url}"
+
+    def close(self) -> None:
+        self.conn.close()
+
+    def send(self, msg: Any) -> None:
+        self.conn.mav.send(msg)
+
+    def wait(self, types: str | list[str], timeout_s: float, cond: Callable[[Any], bool] | None = None) -> Any:
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            msg = self.conn.recv_match(type=types, blocking=True, timeout=0.05)
+            if msg is not None and (cond is None or cond(msg)):
+                return msg
+        return None
+
+    def collect(
+        self, window_s: float, keep: Iterable[str] | None = None, until: Callable[[Any], bool] | None = None, then_s: float = 0.2
+    ) -> list[Any]:
+        """What arrives within the window; with ``until``, the window ends ``then_s`` after
+        the first message it accepts."""
+        end = time.monotonic() + window_s
+        out = []
+        keep = set(keep) if keep is not None else None
+        while time.monotonic() < end:
+            msg = self.conn.recv_match(blocking=True, timeout=0.02)
+            if msg is None or msg.get_type() in NOISE:
+                continue
+            if keep is None or msg.get_type() in keep:
+                out.append(msg)
+                if until is not None and until(msg):
+                    end = min(end, time.monotonic() + then_s)
+        return out
+
+    def drain(self) -> None:
+        self.collect(0.05)
+
+    def exchange(self, msg: Any, window_s: float = 0.3, keep: Iterable[str] | None = None) -> list[Any]:
+        """Send one message and return the replies within the window (noise dropped)."""
+        self.drain()
+        self.send(msg)
+        return self.collect(window_s, keep)
+
+    # the mission protocol, driven by hand
+    def upload(self, items: list[Any], mission_type: int = 0, stop_after: int | None = None) -> Any:
+        """Answer each request; returns the final MISSION_ACK (or None once stop_after items went out)."""
+        self.drain()
+        self.send(M.MAVLink_mission_count_message(1, 1, len(items), mission_type))
+        sent = 0
+        while True:
+            msg = self.wait(
+                ["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"], 3.0, cond=lambda m: m.mission_type == mission_type
+            )
+            if msg is None:
+                raise AssertionError("the vehicle went quiet during an upload")
+            if msg.get_type() == "MISSION_ACK":
+                return msg
+            if stop_after is not None and sent >= stop_after:
+                return None
+            self.send(items[msg.seq])
+            sent += 1
+
+    def download(self, mission_type: int = 0) -> list[Any]:
+        self.drain()
+        self.send(M.MAVLink_mission_request_list_message(1, 1, mission_type))
+        count = self.wait("MISSION_COUNT", 3.0)
+        assert count is not None, "no MISSION_COUNT"
+        items = []
+        for seq in range(count.count):
+            self.send(M.MAVLink_mission_request_int_message(1, 1, seq, mission_type))
+            msg = self.wait("MISSION_ITEM_INT", 3.0, cond=lambda m, s=seq: m.seq == s)
+            assert msg is not None, f"no item {seq}"
+            items.append(msg)
+        self.send(M.MAVLink_mission_ack_message(1, 1, 0, mission_type))
+        return items
+
+    def command(self, command: int, *params: float, window_s: float = 0.3) -> list[Any]:
+        p = list(params) + [0.0] * (7 - len(params))
+        return self.exchange(M.MAVLink_command_long_message(1, 1, command, 0, *p), window_s)
+
+    def clear(self, mission_type: int = 0) -> Any:
+        self.drain()
+        self.send(M.MAVLink_mission_clear_all_message(1, 1, mission_type))
+        return self.wait("MISSION_ACK", 3.0)
+
+
+def item(
+    seq: int,
+    command: int,
+    frame: int = M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+    params: tuple[float, float, float, float] = (3.5, 30.25, 7.75, 45.5),
+    x: int = LAT,
+    y: int = LON,
+    z: float = 12.3456,
+    mission_type: int = 0,
+) -> Any:
+    return M.MAVLink_mission_item_int_message(1, 1, seq, frame, command, 0, 1, *params, x, y, z, mission_type)
+
+
+def home_item() -> Any:
+    return item(0, M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL, (0, 0, 0, 0), 0, 0, 0.0)
+
+
+def waypoint(seq: int, k: float, mission_type: int = 0) -> Any:
+    """A waypoint told apart by k: its hold time, and k * 1e-5 degrees north of home."""
+    return item(
+        seq,
+        M.MAV_CMD_NAV_WAYPOINT,
+        M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        (k, 0, 0, 0),
+        LAT + int(k) * 100,
+        LON,
+        10.0,
+        mission_type,
+    )
+
+
+def mission(n: int, base: int) -> list[Any]:
+    """Home and n - 1 waypoints numbered base + seq."""
+    return [home_item()] + [waypoint(i, base + i) for i in range(1, n)]
+
+
+# ---------------------------------------------------------------------- normalising
+
+_DROP_FIELDS = {"mavpackettype", "target_system", "target_component", "time_boot_ms", "time_usec", "id", "chunk_seq"}
+
+
+def fields(msg: Any) -> tuple[str, tuple[tuple[str, Any], ...]]:
+    d = {k: v for k, v in msg.to_dict().items() if k not in _DROP_FIELDS}
+    for k, v in d.items():
+        if isinstance(v, float) and math.isnan(v):
+            d[k] = "nan"
+    return msg.get_type(), tuple(sorted(d.items()))
+
+
+def replies(msgs: Iterable[Any], keep_types: set[str] | None = None) -> list[tuple[str, Any]]:
+    """The replies to compare: types both vehicles send, in order, SITL's sensor texts dropped;
+    telemetry once per type (how many arrive in a window depends on the rates)."""
+    out: list[tuple[str, Any]] = []
+    for msg in msgs:
+        kind = msg.get_type()
+        if kind == "STATUSTEXT":
+            if msg.text.startswith(SITL_ONLY_TEXT):
+                continue
+            out.append((kind, msg.text))
+        elif kind == "COMMAND_ACK":
+            out.append((kind, (msg.command, msg.result)))
+        elif kind == "MISSION_ACK":
+            out.append((kind, (msg.type, msg.mission_type)))
+        elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_COUNT", "MESSAGE_INTERVAL", "MISSION_ITEM_REACHED"):
+            out.append(fields(msg))
+        elif kind == "MISSION_CURRENT":
+            out.append((kind, (msg.seq, msg.total, msg.mission_state, msg.mission_mode)))
+        elif kind in SIMULATED or (keep_types and kind in keep_types):
+            if (kind, None) not in out:
+                out.append((kind, None))  # its values are the vehicle's state: compared where a test says
+    return out
+
+
+def as_set(pairs: Iterable[tuple[str, Any]]) -> set[tuple[str, Any]]:
+    return set(pairs)
+
+
+# ---------------------------------------------------------------------- vehicles
+
+
+@dataclass
+class Vehicles:
+    sitl: Peer
+    sim: Peer
+    sitl_url: str
+    sim_url: str
+    sitl_url2: str
+    sim_url2: str
+
+    def both(self) -> list[tuple[str, Peer]]:
+        return [("sitl", self.sitl), ("sim", self.sim)]
+
+
+@pytest.fixture(scope="module")
+def vehicles(tmp_path_factory):
+    instance = start_sitl(tmp_path_factory.mktemp("diff"), speedup=SPEEDUP)
+    # ready after 23 s of vehicle time, as SITL was at SPEEDUP=1
+    simulator = Simulator(
+        SimulatorConfig(listen="tcpin:127.0.0.1:0", speedup=SPEEDUP, home=HOME, telemetry_max_hz=100.0, ready_after_s=23.0)
+    ).start()
+    try:
+        sitl = Peer(instance.url)
+        sim = Peer(simulator.connect_url)
+        yield Vehicles(sitl, sim, instance.url, simulator.connect_url, instance.serial1_url, simulator.connect_url)
+        sitl.close()
+        sim.close()
+    finally:
+        simulator.stop()
+        instance.stop()
+
+
+def run_both(vehicles: Vehicles, script: Callable[[Peer], Any]) -> dict[str, Any]:
+    return {name: script(peer) for name, peer in vehicles.both()}
+
+
+def assert_same(results: dict[str, Any], what: str) -> None:
+    assert results["sim"] == results["sitl"], f"{what}: the simulator differs from SITL"
+
+
+# ---------------------------------------------------------------------- boot and arming
+
+
+def test_arm_before_ready_is_refused_then_accepted(vehicles):
+    """Arming right after boot: FAILED with an "Arm: ..." STATUSTEXT, until the EKF is ready."""
+    first = {}
+    for name, peer in vehicles.both():  # both at once, before either is ready
+        got = replies(peer.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, window_s=0.1))
+        texts = [r[1] for r in got if r[0] == "STATUSTEXT"]
+        first[name] = ([r for r in got if r[0] == "COMMAND_ACK"], bool(texts) and all(t.startswith("Arm: ") for t in texts))
+
+    def script(peer: Peer) -> Any:
+        accepted = None
+        for _ in range(200):
+            out = replies(peer.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, window_s=0.2))
+            if ("COMMAND_ACK", (M.MAV_CMD_COMPONENT_ARM_DISARM, M.MAV_RESULT_ACCEPTED)) in out:
+                accepted = out
+                break
+        assert accepted is not None, "never armable"
+        return as_set(accepted), as_set(replies(peer.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0)))
+
+    assert first["sitl"] == ([("COMMAND_ACK", (M.MAV_CMD_COMPONENT_ARM_DISARM, M.MAV_RESULT_FAILED))], True)
+    assert first["sim"] == first["sitl"]
+    assert_same(run_both(vehicles, script), "arming once ready")
+
+
+# ---------------------------------------------------------------------- storage
+
+# Every command the simulator's ArduPilot table knows, a few it refuses, and the
+# builder's and the readers' commands (waypoint, takeoff, change speed, RTL, land, loiter).
+from sim.firmware.ardupilot import MISSION_RULES  # noqa: E402
+
+COMMANDS = sorted(set(MISSION_RULES) | {M.MAV_CMD_CONDITION_CHANGE_ALT, 159, 9999, M.MAV_CMD_DO_SET_CAM_TRIGG_INTERVAL})
+
+
+def test_every_command_is_stored_as_ardupilot_stores_it(vehicles):
+    def script(peer: Peer) -> Any:
+        out = {}
+        for command in COMMANDS:
+            for frame in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_FRAME_MISSION):
+                ack = peer.upload([home_item(), item(1, command, frame)])
+                stored = fields(peer.download()[1]) if ack.type == M.MAV_MISSION_ACCEPTED else None
+                out[(command, frame)] = (ack.type, stored)
+        return out
+
+    results = run_both(vehicles, script)
+    diffs = {k: (results["sitl"][k], results["sim"][k]) for k in results["sitl"] if results["sitl"][k] != results["sim"][k]}
+    assert not diffs, f"stored differently (sitl, sim): {diffs}"
+
+
+@pytest.mark.parametrize(
+    "name, bad",
+    [
+        ("latitude 91", item(1, M.MAV_CMD_NAV_WAYPOINT, x=910_000_000)),
+        ("longitude 181", item(1, M.MAV_CMD_NAV_WAYPOINT, y=1_810_000_000)),
+        ("NaN altitude", item(1, M.MAV_CMD_NAV_WAYPOINT, z=math.nan)),
+        ("NaN param1", item(1, M.MAV_CMD_NAV_WAYPOINT, params=(math.nan, 0, 0, 0))),
+        ("NaN param4 (allowed)", item(1, M.MAV_CMD_NAV_WAYPOINT, params=(0, 0, 0, math.nan))),
+        ("infinite param2", item(1, M.MAV_CMD_NAV_WAYPOINT, params=(0, math.inf, 0, 0))),
+        ("unknown command", item(1, 31999)),
+        ("body frame", item(1, M.MAV_CMD_NAV_WAYPOINT, frame=M.MAV_FRAME_BODY_NED)),
+        ("jump to home", item(1, M.MAV_CMD_DO_JUMP, M.MAV_FRAME_MISSION, (0, 1, 0, 0))),
+        ("jump past the end", item(1, M.MAV_CMD_DO_JUMP, M.MAV_FRAME_MISSION, (5, 1, 0, 0))),
+        ("bad seq 0", item(0, M.MAV_CMD_NAV_WAYPOINT, x=910_000_000)),
+    ],
+)
+def test_bad_item_gets_the_same_ack_and_leaves_the_same_mission(vehicles, name, bad):
+    """A refused item ends the upload with its ACK; what was written before it stays (write-through)."""
+
+    def script(peer: Peer) -> Any:
+        assert peer.upload(mission(6, 0)).type == M.MAV_MISSION_ACCEPTED
+        items = mission(6, 50)
+        items[bad.seq if bad.seq == 0 else 3] = bad
+        bad.seq = 0 if bad.seq == 0 else 3
+        ack = peer.upload(items)
+        kept = [(m.seq, m.param1, m.x - LAT) for m in peer.download()[1:]]
+        return ack.type, kept
+
+    assert_same(run_both(vehicles, script), name)
+
+
+def test_abandoned_upload_leaves_the_same_mix(vehicles):
+    """10 items, then 20 abandoned after 5: 10 items, 1-4 new and 5-9 old (the issue's case)."""
+
+    def script(peer: Peer) -> Any:
+        assert peer.upload(mission(10, 0)).type == M.MAV_MISSION_ACCEPTED
+        assert peer.upload(mission(20, 100), stop_after=5) is None
+        # the vehicle asks again until it gives up
+        end = peer.collect(12.0, keep={"MISSION_ACK", "STATUSTEXT"}, until=lambda m: m.get_type() == "MISSION_ACK")
+        outcome = replies(end)
+        after = [(m.seq, m.param1) for m in peer.download()]
+        assert peer.upload(mission(5, 0)).type == M.MAV_MISSION_ACCEPTED
+        assert peer.upload(mission(3, 200), stop_after=2) is None
+        peer.collect(12.0, keep={"MISSION_ACK"}, until=lambda m: m.get_type() == "MISSION_ACK", then_s=0.0)
+        shorter = [(m.seq, m.param1) for m in peer.download()]
+        return outcome[-2:], after[1:], shorter[1:]
+
+    results = run_both(vehicles, script)
+    assert results["sitl"][1] == [(i, 100.0 + i) for i in range(1, 5)] + [(i, float(i)) for i in range(5, 10)]
+    assert_same(results, "abandoned upload")
+
+
+def test_protocol_edges(vehicles):
+    """Wrong seq, the uploader's own cancel ACK, a second station, downloads and clears during an upload."""
+
+    def script(peer: Peer) -> Any:
+        other = Peer(vehicles.sitl_url2 if peer is vehicles.sitl else vehicles.sim_url2, sysid=254)
+        try:
+            other.drain()
+            out = []
+            assert peer.upload(mission(4, 0)).type == M.MAV_MISSION_ACCEPTED
+            assert peer.upload(mission(6, 10), stop_after=2) is None
+            # (SITL gives up 8 s of its time = 0.8 s after the last item: short windows)
+            req = {"MISSION_ACK", "MISSION_COUNT", "MISSION_ITEM_INT"}
+            out.append(replies(peer.exchange(waypoint(4, 14), 0.1, keep=req)))  # wrong seq: INVALID_SEQUENCE
+            out.append(replies(peer.exchange(M.MAVLink_mission_ack_message(1, 1, 15, 0), 0.1, keep=req)))  # ignored
+            out.append(replies(peer.exchange(M.MAVLink_mission_request_list_message(1, 1, 0), 0.1, keep=req)))
+            other.send(M.MAVLink_mission_count_message(1, 1, 3, 0))
+            out.append(replies(other.collect(0.1, keep=req)))  # DENIED
+            other.send(M.MAVLink_mission_clear_all_message(1, 1, 0))
+            out.append(replies(other.collect(0.1, keep=req)))  # DENIED, ERROR
+            out.append(replies(peer.exchange(waypoint(2, 12), 0.1, keep={"MISSION_ACK"})))  # the upload goes on
+            out.append(replies([peer.clear()]))  # the uploader's clear ends it
+            out.append(replies(peer.exchange(waypoint(3, 13), 0.1)))  # stray item: ERROR
+            out.append(len(peer.download()))
+            return out
+        finally:
+            other.close()
+
+    assert_same(run_both(vehicles, script), "protocol edges")
+
+
+def test_downloads_clear_and_capacity(vehicles):
+    def script(peer: Peer) -> Any:
+        out = []
+        assert peer.upload(mission(3, 0)).type == M.MAV_MISSION_ACCEPTED
+        home = peer.download()[0]
+        out.append((home.frame, home.command, home.z != 0.0))
+        out.append(replies(peer.exchange(M.MAVLink_mission_request_int_message(1, 1, 7, 0))))
+        legacy = peer.exchange(M.MAVLink_mission_request_message(1, 1, 1, 0), keep={"MISSION_ITEM"})
+        out.append([(m.get_type(), m.command, round(m.x, 5), round(m.y, 5), round(m.z, 2)) for m in legacy])
+        out.append(replies([peer.clear(255)]))
+        out.append(replies([peer.clear(0)]))
+        out.append(len(peer.download()))
+        out.append(replies(peer.exchange(M.MAVLink_mission_request_int_message(1, 1, 0, 0)))[0][0])
+        out.append(replies(peer.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_MISSION_CURRENT)))
+        for mission_type in (0, 1, 2):
+            peer.send(M.MAVLink_mission_count_message(1, 1, 2000, mission_type))
+            out.append(replies(peer.collect(0.2, keep={"MISSION_ACK", "STATUSTEXT"})))
+        assert replies([peer.upload([])]) == [("MISSION_ACK", (0, 0))]
+        return out
+
+    assert_same(run_both(vehicles, script), "downloads, clear, capacity")
+
+
+def test_fence_and_rally(vehicles):
+    def script(peer: Peer) -> Any:
+        fence = [
+            item(
+                i,
+                M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+                M.MAV_FRAME_GLOBAL,
+                (4, 2.5, 3.5, 4.5),
+                LAT + dx,
+                LON + dy,
+                7.5,
+                1,
+            )
+            for i, (dx, dy) in enumerate([(0, 0), (1000, 0), (1000, 1000), (0, 1000)])
+        ]
+        fence += [
+            item(4, M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, (25.7, 1, 2, 3), mission_type=1),
+            item(5, M.MAV_CMD_NAV_FENCE_RETURN_POINT, M.MAV_FRAME_GLOBAL, (1, 2, 3, 4), mission_type=1),
+        ]
+        rally = [
+            item(0, M.MAV_CMD_NAV_RALLY_POINT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, mission_type=2),
+            item(1, M.MAV_CMD_NAV_RALLY_POINT, M.MAV_FRAME_GLOBAL, z=-5.7, mission_type=2),
+        ]
+        out = [
+            peer.upload(fence, 1).type,
+            [fields(m) for m in peer.download(1)],
+            peer.upload(rally, 2).type,
+            [fields(m) for m in peer.download(2)],
+        ]
+        for bad in (
+            item(0, M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, M.MAV_FRAME_MISSION, mission_type=1),
+            item(0, M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, M.MAV_FRAME_GLOBAL, x=910_000_000, mission_type=1),
+            item(0, M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL, mission_type=1),
+        ):
+            out.append(peer.upload([bad], 1).type)
+        for bad in (
+            item(0, M.MAV_CMD_NAV_RALLY_POINT, z=40000.0, mission_type=2),
+            item(0, M.MAV_CMD_NAV_RALLY_POINT, x=910_000_000, mission_type=2),
+            item(0, M.MAV_CMD_NAV_WAYPOINT, mission_type=2),
+        ):
+            out.append(peer.upload([bad], 2).type)
+        out.append(peer.upload(fence[:2], 1).type)  # a polygon short of its vertices
+        out.append(len(peer.download(1)))  # the fence is atomic: unchanged
+        out.append(replies([peer.clear(1)]))
+        out.append(replies([peer.clear(2)]))
+        return out
+
+    results = run_both(vehicles, script)
+    diffs = [(i, a, b) for i, (a, b) in enumerate(zip(results["sitl"], results["sim"], strict=True)) if a != b]
+    assert not diffs, f"fence and rally (index, sitl, sim): {diffs}"
+
+
+# ---------------------------------------------------------------------- streams and commands
+
+
+def test_streams_only_when_asked(vehicles):
+    def script(peer: Peer) -> Any:
+        out = []
+        fresh = {m.get_type() for m in peer.collect(1.0)} & SIMULATED
+        out.append(sorted(fresh))
+        peer.send(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_POSITION, 2, 1))
+        out.append(sorted({m.get_type() for m in peer.collect(1.0)} & SIMULATED))
+        peer.send(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_ALL, 0, 0))
+        peer.collect(0.5)
+        out.append(sorted({m.get_type() for m in peer.collect(0.5)} & SIMULATED))
+        for stream_id in (M.MAV_DATA_STREAM_EXTENDED_STATUS, M.MAV_DATA_STREAM_EXTRA1, M.MAV_DATA_STREAM_EXTRA2):
+            peer.send(M.MAVLink_request_data_stream_message(1, 1, stream_id, 2, 1))
+            out.append(sorted({m.get_type() for m in peer.collect(1.0)} & SIMULATED))
+            peer.send(M.MAVLink_request_data_stream_message(1, 1, stream_id, 0, 0))
+            peer.collect(0.5)
+        mid = M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
+        out.append(replies(peer.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, mid, 1e6, window_s=1.0), None))
+        out.append(replies(peer.command(M.MAV_CMD_GET_MESSAGE_INTERVAL, mid), None))
+        out.append(
+            replies(
+                peer.exchange(
+                    M.MAVLink_command_long_message(1, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, mid, -1, 0, 0, 0, 0, 0),
+                    keep={"COMMAND_ACK"},
+                )
+            )
+        )
+        out.append(replies(peer.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 1e6)))
+        out.append(replies(peer.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, -5)))
+        for requested in (
+            M.MAVLINK_MSG_ID_HOME_POSITION,
+            M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+            9999,
+            M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+            M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+        ):
+            out.append(as_set(replies(peer.command(M.MAV_CMD_REQUEST_MESSAGE, requested))))
+        out.append(
+            as_set(
+                replies(
+                    peer.command(
+                        M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+                    )
+                )
+            )
+        )
+        peer.collect(0.5)
+        return out
+
+    results = run_both(vehicles, script)
+    assert results["sitl"][0] == [], "SITL streamed before it was asked"
+    assert_same(results, "stream requests")
+
+
+def test_commands_and_set_current(vehicles):
+    def script(peer: Peer) -> Any:
+        out = []
+        items = [
+            home_item(),
+            item(1, M.MAV_CMD_NAV_TAKEOFF, params=(0, 0, 0, 0), z=10.0),
+            waypoint(2, 30),
+            item(3, M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_FRAME_MISSION, (0, 0, 0, 0), 0, 0, 0.0),
+        ]
+        assert peer.upload(items).type == M.MAV_MISSION_ACCEPTED
+        set_mode = M.MAV_CMD_DO_SET_MODE
+        out.append(as_set(replies(peer.command(set_mode, 1, 3))))  # AUTO
+        out.append(as_set(replies(peer.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1))))  # not armable in AUTO
+        out.append(as_set(replies(peer.command(set_mode, 1, 0))))  # STABILIZE
+        out.append(as_set(replies(peer.exchange(M.MAVLink_mission_set_current_message(1, 1, 2)))))
+        out.append(as_set(replies(peer.exchange(M.MAVLink_mission_set_current_message(1, 1, 9)))))
+        out.append(as_set(replies(peer.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 9))))
+        out.append(as_set(replies(peer.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 10))))  # disarmed
+        out.append(as_set(replies(peer.command(set_mode, 1, 99))))
+        out.append(as_set(replies(peer.command(31999))))
+        out.append(as_set(replies(peer.command(set_mode, 1, 9))))  # LAND
+        out.append(as_set(replies(peer.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1))))  # not armable in LAND
+        out.append(as_set(replies(peer.command(set_mode, 1, 0))))
+        out.append(as_set(replies(peer.command(M.MAV_CMD_MISSION_START, 0, 0))))  # disarmed: AUTO, mission runs
+        out.append(as_set(replies(peer.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 3))))
+        out.append(replies([peer.clear()]))  # the mission runs: ERROR
+        out.append(as_set(replies(peer.command(set_mode, 1, 0))))
+        out.append(replies([peer.clear()]))
+        out.append(as_set(replies(peer.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_MISSION_CURRENT))))
+        out.append(as_set(replies(peer.command(M.MAV_CMD_MISSION_START, 0, 0))))  # no mission
+        return out
+
+    assert_same(run_both(vehicles, script), "commands and set-current")
+
+
+# ---------------------------------------------------------------------- flight
+
+
+def test_a_short_mission_is_reported_alike(vehicles):
+    """Takeoff, change speed, two waypoints, land: texts, reached items, states, landing."""
+
+    def script(peer: Peer) -> Any:
+        items = [
+            home_item(),
+            item(1, M.MAV_CMD_NAV_TAKEOFF, params=(0, 0, 0, 0), z=10.0),
+            item(2, M.MAV_CMD_DO_CHANGE_SPEED, M.MAV_FRAME_MISSION, (1, 8, -1, 0), 0, 0, 0.0),
+            item(3, M.MAV_CMD_NAV_WAYPOINT, params=(0, 2, 0, 0), x=LAT + 3000, z=10.0),
+            item(4, M.MAV_CMD_NAV_WAYPOINT, params=(0, 2, 0, 0), x=LAT + 3000, y=LON + 3000, z=10.0),
+            item(5, M.MAV_CMD_NAV_LAND, params=(0, 0, 0, 0), x=LAT + 3000, y=LON + 3000, z=0.0),
+        ]
+        assert peer.upload(items).type == M.MAV_MISSION_ACCEPTED
+        peer.command(M.MAV_CMD_DO_SET_MODE, 1, 0)
+        peer.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 2.5e5)
+        peer.send(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_EXTENDED_STATUS, 1, 1))
+        for _ in range(100):
+            if ("COMMAND_ACK", (400, 0)) in replies(peer.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, window_s=0.2)):
+                break
+        events: list[Any] = [("EXTENDED_SYS_STATE", m.landed_state) for m in peer.collect(0.5, keep={"EXTENDED_SYS_STATE"})]
+        peer.send(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0))
+        end = time.monotonic() + 30.0
+        while time.monotonic() < end:
+            msg = peer.conn.recv_match(blocking=True, timeout=0.05)
+            if msg is None:
+                continue
+            kind = msg.get_type()
+            if kind == "HEARTBEAT":
+                events.append(("HEARTBEAT", (msg.base_mode, msg.custom_mode, msg.system_status)))
+            elif kind == "EXTENDED_SYS_STATE":
+                events.append((kind, msg.landed_state))
+            elif kind in ("STATUSTEXT", "MISSION_ITEM_REACHED", "MISSION_CURRENT", "COMMAND_ACK"):
+                events += replies([msg])
+            if ("STATUSTEXT", "Disarming motors") in events:
+                break
+        peer.collect(1.0)
+        events += replies(peer.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_MISSION_CURRENT))
+        peer.send(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_ALL, 0, 0))
+        peer.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, -1)
+        peer.command(M.MAV_CMD_DO_SET_MODE, 1, 0)
+        return events
+
+    results = run_both(vehicles, script)
+    # compare the order of what each kind of report says, kind by kind
+    for kind in ("STATUSTEXT", "MISSION_ITEM_REACHED", "MISSION_CURRENT", "EXTENDED_SYS_STATE", "HEARTBEAT"):
+        sitl, sim = (
+            [e for i, e in enumerate(events) if e[0] == kind and e not in events[max(0, i - 1) : i]]
+            for events in (results["sitl"], results["sim"])
+        )
+        sitl, sim = (_changes(x) for x in (sitl, sim))
+        assert sim == sitl, f"{kind} during the flight: sim {sim}, sitl {sitl}"
+
+
+def _changes(events: list[Any]) -> list[Any]:
+    """Consecutive repeats dropped: the sequence of what a report said."""
+    return [e for i, e in enumerate(events) if i == 0 or events[i - 1] != e]
