@@ -109,7 +109,12 @@ class Peer:
         return None
 
     def collect(
-        self, window_s: float, keep: Iterable[str] | None = None, until: Callable[[Any], bool] | None = None, then_s: float = 0.2
+        self,
+        window_s: float,
+        keep: Iterable[str] | None = None,
+        until: Callable[[Any], bool] | None = None,
+        then_s: float = 0.2,
+        noise: bool = False,
     ) -> list[Any]:
         """What arrives within the window; with ``until``, the window ends ``then_s`` after
         the first message it accepts."""
@@ -118,7 +123,7 @@ class Peer:
         keep = set(keep) if keep is not None else None
         while time.monotonic() < end:
             msg = self.conn.recv_match(blocking=True, timeout=0.02)
-            if msg is None or msg.get_type() in NOISE:
+            if msg is None or (msg.get_type() in NOISE and not noise):
                 continue
             if keep is None or msg.get_type() in keep:
                 out.append(msg)
@@ -148,6 +153,8 @@ class Peer:
             if msg is None:
                 raise AssertionError("the vehicle went quiet during an upload")
             if msg.get_type() == "MISSION_ACK":
+                if msg.type == M.MAV_MISSION_INVALID_SEQUENCE:
+                    continue  # ArduPilot's answer to a duplicate (a request it sent again): goes on
                 return msg
             if stop_after is not None and sent >= stop_after:
                 return None
@@ -304,7 +311,7 @@ def test_arm_before_ready_is_refused_then_accepted(vehicles):
     """Arming right after boot: FAILED with an "Arm: ..." STATUSTEXT, until the EKF is ready."""
     first = {}
     for name, peer in vehicles.both():  # both at once, before either is ready
-        got = replies(peer.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, window_s=0.1))
+        got = replies(peer.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, window_s=0.5))
         texts = [r[1] for r in got if r[0] == "STATUSTEXT"]
         first[name] = ([r for r in got if r[0] == "COMMAND_ACK"], bool(texts) and all(t.startswith("Arm: ") for t in texts))
 
@@ -589,7 +596,7 @@ def test_commands_and_set_current(vehicles):
         out.append(as_set(replies(peer.command(set_mode, 1, 0))))
         out.append(replies([peer.clear()]))
         out.append(as_set(replies(peer.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_MISSION_CURRENT))))
-        out.append(as_set(replies(peer.command(M.MAV_CMD_MISSION_START, 0, 0))))  # no mission
+        out.append(as_set(replies(peer.command(M.MAV_CMD_MISSION_START, 0, 0, window_s=0.6))))  # no mission
         return out
 
     assert_same(run_both(vehicles, script), "commands and set-current")
@@ -613,12 +620,37 @@ def test_a_short_mission_is_reported_alike(vehicles):
         assert peer.upload(items).type == M.MAV_MISSION_ACCEPTED
         peer.command(M.MAV_CMD_DO_SET_MODE, 1, 0)
         peer.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 2.5e5)
+        peer.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_HEARTBEAT, 1e5)  # sim: 1 Hz of wall time
         peer.send(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_EXTENDED_STATUS, 1, 1))
-        for _ in range(100):
-            if ("COMMAND_ACK", (400, 0)) in replies(peer.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, window_s=0.2)):
+        for _ in range(60):
+            # SITL accepts arming a little before AUTO has the position it needs: try again then
+            for _ in range(100):
+                if ("COMMAND_ACK", (400, 0)) in replies(peer.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, window_s=0.2)):
+                    break
+            # armed on the ground, before the start; not for long: ArduCopter disarms a copter left
+            # on the ground for 10 s of its time (1 s here)
+            events: list[Any] = []
+            end = time.monotonic() + 0.4
+            while time.monotonic() < end:
+                msg = peer.conn.recv_match(type=["HEARTBEAT", "EXTENDED_SYS_STATE"], blocking=True, timeout=0.05)
+                if msg is not None and msg.get_type() == "HEARTBEAT":
+                    events.append(("HEARTBEAT", (msg.base_mode, msg.custom_mode, msg.system_status)))
+                elif msg is not None:
+                    events.append(("EXTENDED_SYS_STATE", msg.landed_state))
+            peer.send(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0))
+            keep = {"STATUSTEXT", "COMMAND_ACK", "MISSION_CURRENT", "EXTENDED_SYS_STATE", "HEARTBEAT"}
+            started = peer.collect(0.3, keep=keep, noise=True)
+            for msg in started:
+                if msg.get_type() == "HEARTBEAT":
+                    events.append(("HEARTBEAT", (msg.base_mode, msg.custom_mode, msg.system_status)))
+                elif msg.get_type() == "EXTENDED_SYS_STATE":
+                    events.append(("EXTENDED_SYS_STATE", msg.landed_state))
+                else:
+                    events += replies([msg])
+            if not any(m.get_type() == "STATUSTEXT" and "requires position" in m.text for m in started):
                 break
-        events: list[Any] = [("EXTENDED_SYS_STATE", m.landed_state) for m in peer.collect(0.5, keep={"EXTENDED_SYS_STATE"})]
-        peer.send(M.MAVLink_command_long_message(1, 1, M.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0))
+            peer.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+            time.sleep(0.5)
         end = time.monotonic() + 30.0
         while time.monotonic() < end:
             msg = peer.conn.recv_match(blocking=True, timeout=0.05)
@@ -637,6 +669,7 @@ def test_a_short_mission_is_reported_alike(vehicles):
         events += replies(peer.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_MISSION_CURRENT))
         peer.send(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_ALL, 0, 0))
         peer.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, -1)
+        peer.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_HEARTBEAT, 0)
         peer.command(M.MAV_CMD_DO_SET_MODE, 1, 0)
         return events
 
@@ -648,7 +681,28 @@ def test_a_short_mission_is_reported_alike(vehicles):
             for events in (results["sitl"], results["sim"])
         )
         sitl, sim = (_changes(x) for x in (sitl, sim))
+        if kind == "HEARTBEAT":
+            sitl = KNOWN["spool-up"](sitl)
         assert sim == sitl, f"{kind} during the flight: sim {sim}, sitl {sitl}"
+
+
+def _without_spool_up(heartbeats: list[Any]) -> list[Any]:
+    """ArduCopter spools its motors up for a few seconds in AUTO before it leaves the ground
+    (HEARTBEAT STANDBY in AUTO, then ACTIVE); the simulated copter climbs in its first step."""
+    out = []
+    for i, hb in enumerate(heartbeats):
+        nxt = heartbeats[i + 1] if i + 1 < len(heartbeats) else None
+        spooling = (
+            nxt is not None and hb[1][2] == M.MAV_STATE_STANDBY and nxt[1][2] == M.MAV_STATE_ACTIVE and hb[1][:2] == nxt[1][:2]
+        )
+        if not spooling:
+            out.append(hb)
+    return _changes(out)
+
+
+# Differences kept on purpose (the README's "Known differences from ArduPilot SITL"), as
+# normalisations applied to SITL's side before comparing.
+KNOWN: dict[str, Callable[[list[Any]], list[Any]]] = {"spool-up": _without_spool_up}
 
 
 def _changes(events: list[Any]) -> list[Any]:
