@@ -31,7 +31,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -390,11 +390,6 @@ class FirmwareProfile:
     mode_aliases: Mapping[int, str] = field(default_factory=dict)
     # the first flyable mission seq (1 when seq 0 is home)
     first_seq: int = 0
-
-    def with_capacity(self, mission_type: MissionType, capacity: int) -> FirmwareProfile:
-        plans = dict(self.plans)
-        plans[mission_type] = replace(plans[mission_type], capacity=capacity)
-        return replace(self, plans=plans)
 
 
 def profile(firmware: Firmware | str, vehicle_type: VehicleType | str) -> FirmwareProfile:

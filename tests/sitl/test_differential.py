@@ -176,8 +176,16 @@ class Peer:
         return items
 
     def command(self, command: int, *params: float, window_s: float = 0.3) -> list[Any]:
+        """Send a COMMAND_LONG; the replies until window_s after its COMMAND_ACK (at most 5 s:
+        a loaded machine may delay SITL's answer)."""
         p = list(params) + [0.0] * (7 - len(params))
-        return self.exchange(M.MAVLink_command_long_message(1, 1, command, 0, *p), window_s)
+        self.drain()
+        self.send(M.MAVLink_command_long_message(1, 1, command, 0, *p))
+
+        def acked(msg: Any) -> bool:
+            return msg.get_type() == "COMMAND_ACK" and msg.command == command
+
+        return self.collect(5.0, until=acked, then_s=window_s)
 
     def clear(self, mission_type: int = 0) -> Any:
         self.drain()
@@ -416,16 +424,17 @@ def test_protocol_edges(vehicles):
             out = []
             assert peer.upload(mission(4, 0)).type == M.MAV_MISSION_ACCEPTED
             assert peer.upload(mission(6, 10), stop_after=2) is None
-            # (SITL gives up 8 s of its time = 0.8 s after the last item: short windows)
+            # (SITL gives up 8 s of its time = 0.8 s after the last item: short windows, replies
+            # on loopback take milliseconds)
             req = {"MISSION_ACK", "MISSION_COUNT", "MISSION_ITEM_INT"}
-            out.append(replies(peer.exchange(waypoint(4, 14), 0.1, keep=req)))  # wrong seq: INVALID_SEQUENCE
-            out.append(replies(peer.exchange(M.MAVLink_mission_ack_message(1, 1, 15, 0), 0.1, keep=req)))  # ignored
-            out.append(replies(peer.exchange(M.MAVLink_mission_request_list_message(1, 1, 0), 0.1, keep=req)))
+            out.append(replies(peer.exchange(waypoint(4, 14), 0.05, keep=req)))  # wrong seq: INVALID_SEQUENCE
+            out.append(replies(peer.exchange(M.MAVLink_mission_ack_message(1, 1, 15, 0), 0.05, keep=req)))  # ignored
+            out.append(replies(peer.exchange(M.MAVLink_mission_request_list_message(1, 1, 0), 0.05, keep=req)))
             other.send(M.MAVLink_mission_count_message(1, 1, 3, 0))
-            out.append(replies(other.collect(0.1, keep=req)))  # DENIED
+            out.append(replies(other.collect(0.05, keep=req)))  # DENIED
             other.send(M.MAVLink_mission_clear_all_message(1, 1, 0))
-            out.append(replies(other.collect(0.1, keep=req)))  # DENIED, ERROR
-            out.append(replies(peer.exchange(waypoint(2, 12), 0.1, keep={"MISSION_ACK"})))  # the upload goes on
+            out.append(replies(other.collect(0.05, keep=req)))  # DENIED, ERROR
+            out.append(replies(peer.exchange(waypoint(2, 12), 0.05, keep={"MISSION_ACK"})))  # the upload goes on
             out.append(replies([peer.clear()]))  # the uploader's clear ends it
             out.append(replies(peer.exchange(waypoint(3, 13), 0.1)))  # stray item: ERROR
             out.append(len(peer.download()))
