@@ -97,7 +97,7 @@ class SimulatorCore:
                     home=(lat, lon, alt0),
                     home_heading_deg=config.home_heading_deg,
                     max_items=config.max_items,
-                    gps_fix_after_s=config.gps_fix_after_s,
+                    ready_after_s=config.ready_after_s,
                     max_stream_rate_hz=config.telemetry_max_hz,
                 )
             )
