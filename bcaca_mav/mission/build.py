@@ -214,7 +214,7 @@ def mission_items(x_e7: Sequence[int], y_e7: Sequence[int], vehicle: VehicleConf
         radius = float(vehicle.acceptance_radius_m) if acceptance_m is None else float(acceptance_m[i])
         if ardupilot:
             kept = ArduPilotStorage.waypoint_radius_m(radius, plane)
-            if plane and kept < radius:
+            if plane and radius > ArduPilotStorage.PLANE_RADIUS_MAX_M:
                 log.warning("waypoint %d switches %g m before the turn; ArduPlane keeps at most %g m, so it turns "
                             "later than predicted", i, radius, kept)
             radius = kept

@@ -19,6 +19,7 @@ from bcaca_mav.mission.build import (
     build_mission,
     check_turns,
     leg_lengths_m,
+    mission_items,
     rounding_tolerance_deg,
     turn_angles_deg,
     waypoints_from_path,
@@ -81,17 +82,21 @@ def test_items_for_ardupilot_copter():
 
 
 def test_px4_waypoints_carry_radius_and_yaw():
-    config = rows_config(["....", "....", "...."], (0, 0), (2, 3), vehicle=VehicleConfig(firmware="px4"))
+    config = rows_config(["....", "....", "...."], (0, 0), (2, 3), vehicle=VehicleConfig(firmware="px4"),
+                         any_angle=False)
     wp1, wp2 = mission_items_of(build_mission(config, result_of([(0, 0), (0, 1), (1, 2), (2, 3)])), NAV_WP)
     # param4: the bearing of the leg into the waypoint (east, then south-east).
     assert (wp1.param2, wp1.param4, wp2.param4) == (2.0, 90.0, 135.0)
 
 
 def test_ardupilot_plane_waypoints_keep_the_radius_in_whole_metres():
-    config = rows_config(["....", "....", "...."], (0, 0), (2, 3),
-                         vehicle=VehicleConfig(vehicle_type="plane", acceptance_radius_m=300.5))
-    wps = mission_items_of(build_mission(config, result_of([(0, 0), (0, 1), (1, 2), (2, 3)])), NAV_WP)[1:]
-    assert {(wp.param2, wp.param4) for wp in wps} == {(255.0, 0.0)}
+    # A plane's waypoints carry where its turn begins (param2); ArduPlane keeps that
+    # in one byte of whole metres (AP_Mission), so the builder sends what it keeps.
+    vehicle = VehicleConfig(vehicle_type="plane")
+    items = mission_items([0, 10, 20, 30], [0, 10, 0, 10], vehicle, home_alt_m=584.0, yaw_deg=[0, 45, 135, 45],
+                          acceptance_m=[0.0, 300.5, 12.7, 0.0])
+    wps = [it for it in items if it.command == NAV_WP][1:]  # after home
+    assert [(wp.param2, wp.param4) for wp in wps] == [(255.0, 0.0), (12.0, 0.0), (0.0, 0.0)]
 
 
 def mission_items_of(mission, command):
