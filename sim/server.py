@@ -330,6 +330,14 @@ class VehicleHandle:
             return self._ap().current_seq
 
     @property
+    def booting(self) -> bool:
+        """Still in the first seconds after boot, when an ArduPilot vehicle answers
+        every upload with NO_SPACE ("Only 0 items")."""
+        with self._sim._lock:
+            ap = self._ap()
+            return ap.booting(ap.profile.readiness.boot_s)
+
+    @property
     def mission_complete(self) -> bool:
         with self._sim._lock:
             return self._ap().mission_complete

@@ -94,6 +94,8 @@ TRANSFER_SPIN_S = 0.002
 # the retries: a silence then is the link's losses, not a vehicle gone, and giving
 # up early would leave the user not knowing what the vehicle holds.
 READBACK_PATIENCE = 4
+#: How long a NO_SPACE waits for the STATUSTEXT that says the vehicle is still booting.
+BOOT_TEXT_WAIT_S = 0.2
 #: Uploads in all when the vehicle cancels one for its own timeouts (see _upload_attempts).
 UPLOAD_ATTEMPTS = 3
 #: Between read-backs a busy vehicle denied (its own timer runs; nothing to wait on but time).
@@ -213,6 +215,7 @@ class Bridge:
         self._rtt: tuple[float, float] | None = None  # measured by each transfer, reused by the next
         self._latest: dict[str, object] = {}
         self.telemetry_profile: TelemetryProfile = telemetry_profile_for(self.firmware)
+        self._booted = False  # waited once for the vehicle to take uploads (wait_until_booted)
         self.telemetry: TelemetryRequest | None = None  # set by request_telemetry()
         self._boot_s: float | None = None  # the vehicle's clock, from the last message that carried it
         # From arm() to the end of monitor(): the flight's messages become events,
@@ -438,7 +441,12 @@ class Bridge:
             try:
                 return uploader, self._run(uploader, on_progress).opaque_id
             except MissionTransferError as err:
-                if err.result not in _RESTARTABLE or attempt == UPLOAD_ATTEMPTS:
+                if self._still_booting(err) and attempt < UPLOAD_ATTEMPTS:
+                    # ArduPilot answers NO_SPACE ("Only 0 items are supported") to every
+                    # upload in its first seconds: a vehicle just started is waited for.
+                    log.info("the vehicle is still booting (%s); waiting for it", err.result.name)
+                    self.wait_until_booted()
+                elif err.result not in _RESTARTABLE or attempt == UPLOAD_ATTEMPTS:
                     return uploader, err
             attempt += 1
             log.info(
@@ -447,6 +455,21 @@ class Bridge:
                 attempt,
                 UPLOAD_ATTEMPTS,
             )
+
+    def _still_booting(self, err: MissionTransferError) -> bool:
+        """NO_SPACE that the vehicle explained as having room for no items at all
+        (its STATUSTEXT may come just after the MISSION_ACK: a moment is given to it)."""
+        if err.result is not MissionResult.NO_SPACE or self._booted:
+            return False
+        deadline = time.monotonic() + BOOT_TEXT_WAIT_S
+        while True:
+            text = self.latest("STATUSTEXT")
+            if text is not None and "Only 0 items" in str(getattr(text, "text", "")):
+                return True
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return False
+            self._pump_once(left)
 
     def verify(self, mission: Mission) -> dict[MissionType, Comparison]:
         """Read back each type the mission has and compare it with what the firmware
@@ -643,6 +666,7 @@ class Bridge:
         says it needs after boot to take uploads; asks for telemetry to see that
         clock. A vehicle that sends no clock within ``no_clock_s`` is taken as booted."""
         ready_s = self.telemetry_profile.ready_after_boot_s
+        self._booted = True
         if ready_s <= 0:
             return
         if self.telemetry is None:

@@ -199,8 +199,11 @@ class Storage:
 
 def _altitude(kind: Kind, z: float) -> float:
     if kind == "cm32":
-        # int32 centimetres: truncated toward zero, then back to metres as float32
-        return to_float32(int(z * 100.0) / 100.0)
+        # int32 centimetres, as AP_Mission computes them: packet.z * 100.0f in float32
+        # (20.74 gives 2074.0, where double precision would give 2073.99997), truncated
+        # toward zero; given back as alt * 0.01f (SITL: 15.345 -> 15.339999).
+        cm = _trunc(to_float32(to_float32(z) * 100.0))
+        return to_float32(to_float32(float(cm)) * to_float32(0.01))
     if kind == "m16":
         return float(_wrap(int(z), 16, True))
     return keep(kind, z)

@@ -101,8 +101,8 @@ def test_clear_and_set_current(vehicle, cleared):
         assert v.current_seq == 3 and b.latest("MISSION_CURRENT").seq == 3
         b.clear(cleared)
         back = b.download(tuple(MissionType))
-    # ArduPilot keeps its home at seq 0 through a clear; PX4 keeps nothing.
-    empty = held[MissionType.MISSION][:1] if cleared is MissionType.MISSION and firmware == "ardupilot" else []
+    # A clear leaves nothing, home included (ArduCopter SITL reports count 0 after it).
+    empty = []
     for mt in MissionType:
         assert v.mission(int(mt)) == (empty if mt is cleared else held[mt]), mt.name
     by_type = {MissionType.MISSION: back.items, MissionType.FENCE: back.fence, MissionType.RALLY: back.rally}
@@ -117,16 +117,20 @@ def test_fly_the_mission_and_monitor_it(firmware):
     # param4 1: what ArduPilot keeps of a landing's yaw (a direction; 0 reads back as 1).
     land = MissionItem(command=21, frame=3, param4=1.0, x=legs[-1].x, y=legs[-1].y, z=0.0)
     plan = Mission(items=(home, takeoff, *legs, land), firmware=Firmware.ARDUPILOT, home=HOME)
-    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware=firmware, home=HOME, speedup=50)
+    # fly's own settings: 20x, telemetry at its simulated-time rate (at 10 Hz of wall
+    # time a sample comes every few simulated seconds and the landing goes unseen).
+    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware=firmware, home=HOME, speedup=20,
+                              telemetry_max_hz=80.0)
     events = []
     with sim.Simulator(cfg) as s, Bridge.connect(s.connect_url, timeout_s=10) as b:
         b.upload(plan)
-        b.arm()
+        b.arm(armable_timeout_s=30)  # the vehicle refuses until its simulated EKF is ready
         b.start_mission()
-        report = b.monitor(timeout_s=30, on_event=events.append)
+        report = b.monitor(timeout_s=30, on_event=events.append, mission=plan)
         assert s.vehicle(1).landed and not s.vehicle(1).armed
     assert report.mission_completed and report.landed and report.disarmed and not report.timed_out
-    assert len(report.waypoints_reached) == 4
+    # ArduPilot never reports its LAND item reached (SITL): the landing ends it.
+    assert len(report.waypoints_reached) == (3 if firmware == "ardupilot" else 4)
     assert 60 < report.distance_m < 200
     assert any(type(e).__name__ == "ItemReached" for e in events)
 
@@ -142,7 +146,7 @@ def test_target_system_picks_one_vehicle_of_several_on_the_link():
             b.upload(ardupilot_mission(4))
         # Only vehicle 2 heard the upload and the clear; the others hold nothing.
         assert len(s.vehicle(2).mission()) == 4
-        assert len(s.vehicle(1).mission()) == len(s.vehicle(3).mission()) == 1  # their home alone
+        assert s.vehicle(1).mission() == s.vehicle(3).mission() == []
 
 
 def test_a_target_component_that_never_heartbeats_is_an_error():

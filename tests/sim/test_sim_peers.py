@@ -113,6 +113,7 @@ def test_mavproxy_loads_a_mission_and_lists_it_back_identical(tmp_path: Path, fi
     out = tmp_path / "out.waypoints"
     config = SimulatorConfig(listen="udpin:127.0.0.1:0", home=HOME, firmware=firmware)
     with Simulator(config) as sim:
+        _wait_booted(sim)  # as a user would: an ArduPilot just started takes no mission yet
         console = Console(sim.connect_url, tmp_path)
         try:
             console.expect("Detected vehicle")
@@ -124,8 +125,24 @@ def test_mavproxy_loads_a_mission_and_lists_it_back_identical(tmp_path: Path, fi
         finally:
             console.close()
         stored = sim.vehicle().mission()
-    assert out.read_text() == source.read_text()
+    if firmware == "px4":
+        assert out.read_text() == source.read_text()
+    else:
+        # ArduPilot lists back what it keeps (AP_Mission): home at seq 0 is its own, frames
+        # and params of some commands differ. Every item's command, position and altitude
+        # come back as sent.
+        def columns(text: str) -> list[list[str]]:
+            return [[row[i] for i in (0, 3, 8, 9, 10)] for row in (line.split("\t") for line in text.splitlines()[2:])]
+
+        assert columns(out.read_text()) == columns(source.read_text())
     assert len(stored) == 7 and stored[3].z == 25.5 and stored[5].command == 19
+
+
+def _wait_booted(sim: Simulator, timeout_s: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while sim.vehicle().booting:
+        assert time.monotonic() < deadline, "the simulator did not boot"
+        time.sleep(0.05)
 
 
 def _wpl(items: list) -> str:
@@ -152,11 +169,12 @@ def test_mavproxy_flies_a_mission_to_landing(tmp_path: Path) -> None:
         port = probe.getsockname()[1]
     console = Console(f"udpout:127.0.0.1:{port}", tmp_path, modules="wp,log,mode,arm,cmdlong")
     console.expect("Waiting for heartbeat")
-    config = SimulatorConfig(listen=f"udpin:127.0.0.1:{port}", home=HOME, speedup=20, gps_fix_after_s=60.0)
+    config = SimulatorConfig(listen=f"udpin:127.0.0.1:{port}", home=HOME, speedup=20, ready_after_s=60.0)
     with Simulator(config) as sim:
         v = sim.vehicle()
         try:
             console.expect("Detected vehicle")
+            _wait_booted(sim)
             console.send(f"wp load {source}")
             console.expect(f"Sent all {len(items)} waypoints")
             console.expect("Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
@@ -214,7 +232,7 @@ def test_mavsdk_uploads_downloads_arms_and_flies(firmware: str) -> None:
     fence = fence_items([box])
     rally = [item(0, HOME[0] + 0.0005, HOME[1], 30.0, command=M.MAV_CMD_NAV_RALLY_POINT, mission_type=MissionType.RALLY)]
     # No GPS fix for the first 50 simulated seconds (1 s here): an early arm is refused.
-    config = SimulatorConfig(listen="udpin:127.0.0.1:0", home=HOME, firmware=firmware, speedup=50, gps_fix_after_s=50.0)
+    config = SimulatorConfig(listen="udpin:127.0.0.1:0", home=HOME, firmware=firmware, speedup=50, ready_after_s=50.0)
     with Simulator(config) as sim:
         sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
         try:
