@@ -469,13 +469,7 @@ def plan_bcaca(
             break
     learned = int(np.count_nonzero(memory.cell_to_go > initial + 1e-9))
     extra = {"trapped_trajectory": trapped, "learned_cells": learned}
-    if best_path is None:
-        if not math.isfinite(memory.state_to_go[b.start_state]):
-            raise NoPathError(
-                f"no path from {start} to {goal} with turns of at most {rules.max_turn_deg} degrees"
-                f"{'' if rules.corner_cutting else ' and no corner cutting'}: every move from the "
-                f"start leads into a dead end the ants marked"
-            )
+    def failed() -> PlanResult:
         return PlanResult(
             planner="bcaca",
             success=False,
@@ -490,6 +484,15 @@ def plan_bcaca(
             colony_best_length_cells=math.inf,
             extra=extra,
         )
+
+    if best_path is None:
+        if not math.isfinite(memory.state_to_go[b.start_state]):
+            raise NoPathError(
+                f"no path from {start} to {goal} with turns of at most {rules.max_turn_deg} degrees"
+                f"{'' if rules.corner_cutting else ' and no corner cutting'}: every move from the "
+                f"start leads into a dead end the ants marked"
+            )
+        return failed()
     final = [(int(c) // cols, int(c) % cols) for c in best_path]
     if params.local_search:
         # Only the ants' own paths: the best of each round, shortened.
@@ -511,20 +514,7 @@ def plan_bcaca(
         # turn limit); a rule added there since must not let a path through.
         logger.error("bcaca: the ants' path breaks a move rule the walk does not model: %s", why)
         extra["violation"] = why
-        return PlanResult(
-            planner="bcaca",
-            success=False,
-            path=(),
-            length_cells=math.inf,
-            turns=0,
-            max_turn_deg=0,
-            ants_lost_per_round=tuple(lost_per_round),
-            best_length_per_round=tuple(best_per_round),
-            time_s=time.perf_counter() - t0,
-            ants_per_round=params.ants,
-            colony_best_length_cells=math.inf,
-            extra=extra,
-        )
+        return failed()
     turns, max_turn = path_turns(final, rules.start_heading)
     return PlanResult(
         planner="bcaca",
