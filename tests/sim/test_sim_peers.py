@@ -243,6 +243,8 @@ def test_mavsdk_uploads_downloads_arms_and_flies(firmware: str) -> None:
             mission_raw, action = MissionRaw(system), Action(system)
             progress: list[tuple[int, int]] = []
             mission_raw.subscribe_mission_progress(lambda p, _: progress.append((p.current, p.total)))
+            # ArduPilot answers NO_SPACE ("Only 0 items") for its first seconds; MAVSDK does not retry.
+            _wait_booted(sim)
 
             mission_raw.upload_mission([raw(it, it.seq == 0) for it in items])
             mission_raw.upload_geofence([raw(it, False) for it in fence])
