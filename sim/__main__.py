@@ -26,6 +26,13 @@ class UsageError(Exception):
     pass
 
 
+def _say_error(text: str) -> None:
+    """One line on stderr: a newline or control character that came in with an
+    argument is shown escaped, so the message cannot be split or forged."""
+    shown = "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in text)
+    print(f"{PROG}: error: {shown}", file=sys.stderr)
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:  # one line, no usage dump
         raise UsageError(message)
@@ -144,7 +151,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         config = config_from_args(args)
     except (UsageError, ValueError, SigningKeyError) as exc:
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        _say_error(str(exc))
         return EXIT_USAGE
     logging.basicConfig(level=args.log_level, format="%(levelname)s %(name)s: %(message)s")
     if not config.endpoint.loopback:
@@ -157,7 +164,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             why = "the port is taken (another simulator or a SITL?); choose another port, or 0 for a free one"
         else:
             why = exc.strerror or str(exc)
-        print(f"{PROG}: error: cannot listen on {config.listen}: {why}", file=sys.stderr)
+        _say_error(f"cannot listen on {config.listen}: {why}")
         return EXIT_LINK
     stop = threading.Event()
 
@@ -175,7 +182,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for s, handler in previous.items():
             signal.signal(s, handler)
     if sim.error is not None:
-        print(f"{PROG}: error: simulator stopped: {sim.error}", file=sys.stderr)
+        _say_error(f"simulator stopped: {sim.error}")
         return EXIT_LINK
     return EXIT_OK
 

@@ -34,6 +34,8 @@ REPO = Path(__file__).resolve().parents[2]
         (["--home", "north"], "LAT,LON"),
         (["--speedup", "0"], "speedup"),
         (["--bogus"], "unrecognized arguments"),
+        (["--x\nbcaca-sim: forged"], "--x\\nbcaca-sim"),  # a control character is shown escaped, not obeyed
+        (["--home", "1\x1b[2J,2"], "LAT,LON"),
     ],
 )
 def test_errors_are_one_line_and_exit_2(argv: list[str], says: str, capsys: pytest.CaptureFixture[str]) -> None:
