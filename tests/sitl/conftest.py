@@ -32,7 +32,7 @@ START_SH = ARDUPILOT_DIR / "start.sh"
 # its instances from a range of its own (pytest-xdist workers too), or from
 # $BCACA_SITL_FIRST_INSTANCE when several suites run on one machine.
 _worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0").lstrip("gw") or "0"
-_instances = itertools.count(int(os.environ.get("BCACA_SITL_FIRST_INSTANCE", 10 + 20 * int(_worker))))
+_instances = itertools.count(int(os.environ.get("BCACA_SITL_FIRST_INSTANCE", 10)) + 20 * int(_worker))
 
 
 def pytest_collection_modifyitems(config, items):
