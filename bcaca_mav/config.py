@@ -402,9 +402,11 @@ def flight_rules(rules: MoveRules, vehicle: VehicleConfig, cell_size_m: float, g
                  goal: Cell) -> MoveRules:
     """The move rules with the vehicle's flyability in cells: the room each turn
     needs (R tan(theta / 2), or a copter's waypoint radius), a plane's takeoff
-    run and final approach, the headings its rollout fits, and the clearance
-    margin. Room that any single move already holds is left out, so that a
-    copter on ordinary cells plans exactly as without it."""
+    run and final approach (a loiter-down's, bcaca_mav.mission.track, where no
+    straight one fits at the goal), the headings its rollout fits, and the
+    clearance margin with the predicted track's error (track_error_m). Room
+    that any single move already holds is left out, so that a copter on
+    ordinary cells plans exactly as without it."""
     k = vehicle.kinematics
     room = tuple(k.turn_room_m(45.0 * s) / cell_size_m for s in range(1, 5))
     start_room = k.takeoff_run_m / cell_size_m
@@ -413,10 +415,12 @@ def flight_rules(rules: MoveRules, vehicle: VehicleConfig, cell_size_m: float, g
     finite = [v for v in room if math.isfinite(v)]
     biggest = max(finite, default=0.0)
     trivial = len(finite) == 4 and 2 * biggest <= 1.0 and start_room + biggest <= 1.0 and biggest + goal_room <= 1.0
-    margin = vehicle.clearance_margin_m / cell_size_m
+    margin = (vehicle.clearance_margin_m + k.track_error_m) / cell_size_m  # the predicted track's error too
     goal_headings = None
     if k.is_plane and landing and k.rollout_m > 0:
         goal_headings = ray_headings(grid.free, goal, k.rollout_m / cell_size_m, margin)
+        if not goal_headings & {(h + 4) % 8 for h in ray_headings(grid.free, goal, goal_room, margin)}:
+            goal_room = k.loiter_approach_m / cell_size_m  # no straight approach fits: a loiter-down's
     return replace(rules, turn_room_cells=None if trivial else room,  # type: ignore[arg-type]
                    start_room_cells=0.0 if trivial else start_room, goal_room_cells=0.0 if trivial else goal_room,
                    goal_headings=goal_headings, clearance_cells=margin)

@@ -9,7 +9,8 @@ waypoint).
 
 Plane (ArduPlane): AIRSPEED_CRUISE 22 m/s, ROLL_LIMIT_DEG 65, WP_RADIUS 50 m,
 WP_LOITER_RAD 80 m, NAVL1_PERIOD 15 s and NAVL1_DAMPING 0.75, TKOFF_ALT 50 m,
-TKOFF_DIST 200 m, TECS_CLMB_MAX 5 m/s, LAND_FLARE_ALT 3 m and LAND_FLARE_SEC 2 s. How ArduPlane uses
+TKOFF_DIST 200 m, TECS_CLMB_MAX 5 m/s (also the sink rate, TECS_SINK_MAX), LAND_FLARE_ALT 3 m
+and LAND_FLARE_SEC 2 s. How ArduPlane uses
 them (libraries/AP_L1_Control, ArduPlane/commands_logic.cpp, AP_Landing):
 
 - The L1 controller asks for a lateral acceleration K v^2 / L1 sin(Nu) with
@@ -27,6 +28,13 @@ them (libraries/AP_L1_Control, ArduPlane/commands_logic.cpp, AP_Landing):
 - NAV_LAND descends on the slope from the previous waypoint's height to the
   landing point, flares at LAND_FLARE_ALT (or LAND_FLARE_SEC of sink) and holds
   its heading until it stops.
+- Where no straight approach fits, the landing is a loiter-down (the
+  sequence ArduPlane's landing docs recommend): DO_LAND_START,
+  NAV_LOITER_TO_ALT on a circle of WP_LOITER_RAD tangent to the final leg,
+  descending to ``loiter_land_alt_m``, then NAV_LAND. verify_loiter_to_alt
+  leaves the circle once within 5 m of the altitude and heading for the
+  landing point (within 10 degrees, 10 more per full circle); with param4 = 1
+  (exit cross-track) the final leg starts where it leaves.
 """
 
 from __future__ import annotations
@@ -58,6 +66,21 @@ class CopterKinematics:
         """The radius of the blend from leg to leg: tangent to both, ``waypoint_radius_m`` from the corner."""
         half = math.radians(turn_deg) / 2.0
         return self.waypoint_radius_m / math.tan(half) if half > 1e-9 else math.inf
+
+    @property
+    def track_error_m(self) -> float:
+        """How far the flown track may stray from the predicted one: at a corner the
+        copter brakes and swings out by up to its waypoint radius where the prediction
+        blends inside it (bench/flyability.py measured at most 1.3 times the radius).
+        Planning and the track check keep the clearance margin plus this."""
+        return 1.5 * self.waypoint_radius_m
+
+    @property
+    def track_error_zone_m(self) -> float | None:
+        """The copter strays only near its corners (it flies straight legs on the line
+        and climbs and lands straight up and down): the error is kept within this
+        distance of each turn waypoint. None: along the whole track."""
+        return 3.0 * (self.waypoint_radius_m + self.track_error_m)
 
     @property
     def takeoff_run_m(self) -> float:
@@ -100,6 +123,7 @@ class PlaneKinematics:
     flare_alt_m: float = 3.0
     flare_sec_s: float = 2.0
     rollout_m: float = 100.0
+    loiter_land_alt_m: float = 10.0
 
     @property
     def is_plane(self) -> bool:
@@ -135,6 +159,20 @@ class PlaneKinematics:
     def arc_radius_m(self, turn_deg: float) -> float:
         return self.turn_radius_m
 
+    @property
+    def track_error_m(self) -> float:
+        """How far the flown track may stray from the predicted one, which flies the
+        L1 law itself (bcaca_mav.mission.l1): the takeoff run's length (ground roll
+        and climb), the speed changes the prediction leaves out and the integration
+        step; bench/flyability.py measured at most 2 m against the simulator. A tenth
+        of the turn radius (3.5 m at the defaults) is kept on top of the clearance
+        margin when planning and checking the track."""
+        return 0.1 * self.turn_radius_m
+
+    @property
+    def track_error_zone_m(self) -> float | None:
+        return None  # the takeoff run and the L1 turns: anywhere
+
     def autopilot_switch_m(self, turn_deg: float) -> float:
         """Where ArduPlane switches with param2 = 0: min(WP_RADIUS, L1) times min(turn, 90) / 90."""
         return min(self.wp_radius_m, self.l1_distance_m) * min(abs(turn_deg), 90.0) / 90.0
@@ -144,7 +182,9 @@ class PlaneKinematics:
         """How far along the runway the takeoff goes before the plane turns: the
         ground roll, then the climb to the takeoff altitude at the takeoff pitch or
         the climb rate limit (TECS_CLMB_MAX), whichever is shallower; at least
-        TKOFF_DIST (where ArduPlane's TAKEOFF mode levels off)."""
+        TKOFF_DIST (where ArduPlane's TAKEOFF mode levels off). The level-off at
+        TECS_VERT_ACC and the speed still building up in the first seconds of the
+        climb move the end by a few metres (track_error_m)."""
         gradient = min(math.tan(math.radians(self.takeoff_pitch_deg)), self.climb_rate_m_s / self.cruise_speed_m_s)
         return max(self.takeoff_dist_m, self.takeoff_ground_m + self.takeoff_alt_m / gradient)
 
@@ -154,6 +194,12 @@ class PlaneKinematics:
         if self.landing_approach_given_m is not None:
             return self.landing_approach_given_m
         return from_alt_m / math.tan(math.radians(self.glide_slope_deg))
+
+    @property
+    def loiter_approach_m(self) -> float:
+        """A loiter-down's final approach: from where the plane leaves the loiter
+        circle at ``loiter_land_alt_m`` down the glide slope to the landing point."""
+        return self.loiter_land_alt_m / math.tan(math.radians(self.glide_slope_deg))
 
 
 Kinematics = CopterKinematics | PlaneKinematics

@@ -16,7 +16,12 @@ the map's edge against the clearance margin; the largest distance from a flown
 sample to the predicted track (target under one cell); planned (grid path),
 predicted and flown length; waypoints per mission now and as built before
 (grid turn points of the path planned without the vehicle's rules); planning
-time. Copters fly the maps on 10 m cells, planes on 50 m cells.
+time. Copters fly the maps on 10 m cells, planes on 50 m cells. Planning and
+the predicted track keep the clearance margin plus the prediction's known
+error (the vehicle's track_error_m: 1.5 waypoint radii near a copter's
+corners, a tenth of a plane's turn radius anywhere), so that the flown track
+keeps the margin itself; a plane that has no room for a straight final
+approach lands by a loiter-down.
 """
 
 from __future__ import annotations
@@ -72,6 +77,7 @@ class Outcome:
     waypoints: int = 0
     waypoints_before: int = 0
     plan_s: float = 0.0
+    loiter_down: bool = False
 
 
 def as_vehicle(config: MissionConfig, vehicle_type: str, cell_m: float) -> MissionConfig:
@@ -214,6 +220,7 @@ def evaluate(name: str, config: MissionConfig, planner: str) -> Outcome:
         return out
     fp = flight_plan(config, result)
     out.waypoints = len(fp.cells) - 1
+    out.loiter_down = fp.track.loiter is not None
     track = fly_direct(config, mission)
     out.entered = len(obstacle_cells_on_track(config, track))
     lat = np.array([p[0] for p in track])
@@ -420,8 +427,9 @@ def main(argv: list[str] | None = None) -> int:
         if o.refused:
             print(f"| {o.name} | {o.vehicle} | refused: {o.refused} | | | | | | {1000 * o.plan_s:.0f} |")
         else:
+            result = "flown, loiter-down landing" if o.loiter_down else "flown"
             print(
-                f"| {o.name} | {o.vehicle} | flown | {o.entered} | {fmt(o.closest_m)} ({o.margin_m:g}) | "
+                f"| {o.name} | {o.vehicle} | {result} | {o.entered} | {fmt(o.closest_m)} ({o.margin_m:g}) | "
                 f"{fmt(o.deviation_m)} | {o.planned_m:.0f} / {o.predicted_m:.0f} / {o.flown_m:.0f} | "
                 f"{o.waypoints} / {o.waypoints_before} | {1000 * o.plan_s:.0f} |"
             )

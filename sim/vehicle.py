@@ -90,6 +90,7 @@ class VehicleLimits:
     flare_alt_m: float = 3.0  # LAND_FLARE_ALT
     flare_sec_s: float = 2.0  # LAND_FLARE_SEC
     flare_sink_m_s: float = 0.5  # TECS_LAND_SINK: the sink rate held after the flare
+    vert_accel_m_s2: float = 7.0  # TECS_VERT_ACC: how hard the takeoff climb levels off
 
     @classmethod
     def copter(cls) -> VehicleLimits:
@@ -382,6 +383,37 @@ class Vehicle:
         lat_acc = k_l1 * speed * speed / l1 * math.sin(nu)
         self._steer_plane_accel(lat_acc, self.cruise_speed_m_s, dt)
 
+    def l1_loiter(self, n: float, e: float, radius_m: float, direction: int, dt: float) -> bool:
+        """One step of ArduPlane's L1 loiter (AP_L1_Control::update_loiter) round
+        (n, e), clockwise seen from above for ``direction`` 1: the capture toward
+        the centre, or the circle's PD law plus its centripetal term, whichever
+        turns harder toward the circle. True while on the circle (its
+        reached_loiter_target)."""
+        v_n, v_e = self.vn_m_s, self.ve_m_s
+        speed = math.hypot(v_n, v_e)
+        if speed < 0.1:
+            speed = 0.1
+            v_n, v_e = math.cos(self.heading_rad) * speed, math.sin(self.heading_rad) * speed
+        lim = self.limits
+        l1 = lim.l1_damping * lim.l1_period_s * speed / math.pi
+        omega = 2.0 * math.pi / lim.l1_period_s
+        a_n, a_e = self.north_m - n, self.east_m - e
+        d = max(math.hypot(a_n, a_e), 1e-6)
+        u_n, u_e = a_n / d, a_e / d
+        xtrack_vel_cap = u_n * v_e - u_e * v_n
+        ltrack_vel_cap = -(v_n * u_n + v_e * u_e)
+        nu = _clamp(math.atan2(xtrack_vel_cap, ltrack_vel_cap), -0.5 * math.pi, 0.5 * math.pi)
+        acc_cap = 4.0 * lim.l1_damping**2 * speed * speed / l1 * math.sin(nu)
+        err = d - radius_m
+        pd = err * omega * omega - ltrack_vel_cap * 2.0 * lim.l1_damping * omega
+        vel_tangent = xtrack_vel_cap * direction
+        if ltrack_vel_cap < 0.0 and vel_tangent < 0.0:
+            pd = max(pd, 0.0)
+        acc_circ = direction * (pd + vel_tangent * vel_tangent / max(0.5 * radius_m, radius_m + err))
+        capture = err > 0.0 and direction * acc_cap < direction * acc_circ
+        self._steer_plane_accel(acc_cap if capture else acc_circ, self.cruise_speed_m_s, dt)
+        return not capture
+
     def _steer_plane_accel(self, lat_acc_m_s2: float, speed: float, dt: float) -> None:
         """Fly at ``speed`` (airspeed, no wind) turning with a lateral acceleration
         (positive: to the right) within the bank limit."""
@@ -494,10 +526,12 @@ class Takeoff(Task):
                 return False
             pitch = self.pitch_deg if self.pitch_deg is not None and self.pitch_deg > 0 else v.limits.takeoff_pitch_deg
             v._steer_plane_accel(0.0, v.cruise_speed_m_s, dt)
-            v.vu_m_s = min(v.ground_speed_m_s * math.tan(math.radians(pitch)), v.climb_rate_m_s)
+            # Levelling off at TECS_VERT_ACC as it nears the altitude.
+            level_off = math.sqrt(2.0 * v.limits.vert_accel_m_s2 * max(self.up_m - v.up_m, 0.0))
+            v.vu_m_s = min(v.ground_speed_m_s * math.tan(math.radians(pitch)), v.climb_rate_m_s, level_off)
             v._advance(dt)
-            # Done where levelling off at the vertical acceleration limit ends at the altitude.
-            return v.up_m >= self.up_m - v.vu_m_s**2 / (2.0 * v.limits.accel_m_s2)
+            # Done at the takeoff altitude, as ArduPlane's verify_takeoff is.
+            return v.up_m >= self.up_m - 0.5
         if self.n is None or self.e is None:
             self.n, self.e = v.north_m, v.east_m
         v.fly_to(self.n, self.e, self.up_m, dt)
@@ -587,6 +621,68 @@ class Loiter(Task):
         if self.duration_s is not None:
             return self._timer_s >= self.duration_s
         return False
+
+
+@dataclass
+class LoiterToAlt(Task):
+    """A plane's NAV_LOITER_TO_ALT as ArduPlane flies it (verify_loiter_to_alt,
+    update_loiter, ModeLoiter::isHeadingLinedUp): along the leg toward the centre
+    while more than 3 radii away and not yet circling, then the L1 loiter;
+    descend (or climb) to the altitude; once within 5 m of it, leave when the
+    circle's course where the vehicle projects onto it points at the next
+    waypoint within 10 degrees (10 more per full circle flown since).
+    ``exit_to`` is that next waypoint (None: leave at the altitude). ``xtrack``
+    (param4 > 0): the next leg starts where it leaves, else at the centre."""
+
+    n: float
+    e: float
+    up: float
+    radius_m: float
+    direction: int
+    exit_to: tuple[float, float] | None
+    xtrack: bool
+    line_from: tuple[float, float] | None = None
+    left_at: tuple[float, float] | None = None
+    _circling: bool = False
+    _reached_alt: bool = False
+    _swept_rad: float = 0.0
+    _last_bearing: float | None = None
+
+    def update(self, v: Vehicle, dt: float) -> bool:
+        if self.line_from is None:
+            self.line_from = (v.north_m, v.east_m)
+        far = math.hypot(v.north_m - self.n, v.east_m - self.e) > 3.0 * self.radius_m
+        if not self._circling and far:
+            v.l1_track(*self.line_from, self.n, self.e, dt)
+        else:
+            self._circling = v.l1_loiter(self.n, self.e, self.radius_m, self.direction, dt) or self._circling
+        v._climb_toward(self.up, dt)
+        v._advance(dt)
+        if not self._circling:
+            return False
+        bearing = math.atan2(v.east_m - self.e, v.north_m - self.n)
+        if self._last_bearing is not None:
+            self._swept_rad += abs(_wrap_pi(bearing - self._last_bearing))
+        self._last_bearing = bearing
+        if not self._reached_alt:
+            if abs(v.up_m - self.up) >= 5.0:
+                return False
+            self._reached_alt = True
+            self._swept_rad = 0.0  # the laps that widen the exit count from here
+        if self.exit_to is None or math.hypot(self.exit_to[0] - self.n, self.exit_to[1] - self.e) < 1.05 * self.radius_m:
+            return self._leave(v)
+        # ArduPlane 4.x isHeadingLinedUp: the course the circle has where the vehicle
+        # projects onto it, against the bearing from there to the next waypoint.
+        pn, pe = self.n + self.radius_m * math.cos(bearing), self.e + self.radius_m * math.sin(bearing)
+        want = math.atan2(self.exit_to[1] - pe, self.exit_to[0] - pn)
+        course = bearing + self.direction * 0.5 * math.pi
+        if abs(_wrap_pi(want - course)) <= math.radians(10.0 + 10.0 * int(self._swept_rad / _TWO_PI)):
+            return self._leave(v)
+        return False
+
+    def _leave(self, v: Vehicle) -> bool:
+        self.left_at = (v.north_m, v.east_m) if self.xtrack else (self.n, self.e)
+        return True
 
 
 @dataclass
@@ -809,7 +905,10 @@ class MissionRunner:
             self._load()
         if self.task is not None and self.task.update(self.v, dt):
             done, self.task = self.task, None
-            self._leg_start = (done.n, done.e) if isinstance(done, GoTo) else None
+            if isinstance(done, GoTo):
+                self._leg_start = (done.n, done.e)
+            else:
+                self._leg_start = done.left_at if isinstance(done, LoiterToAlt) else None
             if self.complete:
                 pass  # the closing return has landed
             else:
@@ -881,6 +980,18 @@ class MissionRunner:
         v = self.v
         cmd = item.command
         n, e, up = v.local_target(item)
+        if cmd == mavlink.MAV_CMD_NAV_LOITER_TO_ALT and v.is_plane:
+            radius = abs(finite(item.param2)) or v.limits.loiter_radius_m
+            return LoiterToAlt(
+                n,
+                e,
+                up,
+                radius,
+                -1 if finite(item.param2) < 0 else 1,
+                self._next_position(),
+                finite(item.param4) > 0,
+                self._leg_start,
+            )
         if cmd in WAYPOINT_COMMANDS:
             is_wp = cmd == mavlink.MAV_CMD_NAV_WAYPOINT
             hold = finite(item.param1) if is_wp and not v.is_plane else 0.0
@@ -904,6 +1015,16 @@ class MissionRunner:
             return ReturnToLaunch(v.limits.rtl_alt_m)
         # NAV_DELAY, CONDITION_DELAY: wait where we are.
         return Delay(max(finite(item.param1), 0.0), v.north_m, v.east_m, v.up_m)
+
+    def _next_position(self) -> tuple[float, float] | None:
+        """Where the next NAV item with a position is (north, east), or None."""
+        for later in self.items[self.current + 1 :]:
+            if later.command in NAV_COMMANDS:
+                if later.x == 0 and later.y == 0:
+                    return None
+                n, e, _ = self.v.local_target(later)
+                return n, e
+        return None
 
     def _plane_turn_distance(self, n: float, e: float) -> float:
         """ArduPlane's acceptance distance without param2 (AP_L1_Control::turn_distance):

@@ -32,7 +32,11 @@ Items, in order (ArduPilot; PX4 is the same without the home item):
    of the leg flown into it, whole degrees, so a PX4 copter faces where it
    flies). On ArduPilot only what it keeps (see `ArduPilotStorage`).
 4. the end action: RTL (frame MISSION, no coordinates), LAND at the goal
-   (altitude 0), or NAV_LOITER_UNLIM at the goal at cruise altitude.
+   (altitude 0), or NAV_LOITER_UNLIM at the goal at cruise altitude. A plane
+   lands with DO_LAND_START, an approach waypoint on the final leg and
+   NAV_LAND; where that straight approach does not fit the map, with
+   DO_LAND_START, NAV_LOITER_TO_ALT (a loiter-down tangent to the final leg)
+   and NAV_LAND (bcaca_mav.vehicle, bcaca_mav.mission.track).
 
 ArduPilot does not keep every field of an item (AP_Mission packs each command
 into a few bytes); a value it drops would read back as something else and
@@ -51,10 +55,12 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
+import shapely
 from pymavlink.dialects.v20 import common as mavlink
+from shapely.geometry import Point
 
 from bcaca_mav.config import GeoConfig, MissionConfig, VehicleConfig
 from bcaca_mav.errors import ConfigError, NoPathError, TurnLimitError, UnflyableError
@@ -175,16 +181,29 @@ class ArduPilotStorage:
         return float(min(ArduPilotStorage.PLANE_RADIUS_MAX_M, int(radius_m)))
 
 
+@dataclass(frozen=True)
+class LoiterDown:
+    """A loiter-down landing's NAV_LOITER_TO_ALT: the circle's radius, its direction
+    (+1 clockwise seen from above, ArduPilot's positive radius; -1 counter-clockwise)
+    and the altitude it descends to."""
+
+    radius_m: float
+    direction: int
+    alt_m: float
+
+
 def mission_items(x_e7: Sequence[int], y_e7: Sequence[int], vehicle: VehicleConfig, *,
                   home_alt_m: float, yaw_deg: Sequence[float], acceptance_m: Sequence[float] | None = None,
                   approach_e7: tuple[int, int] | None = None,
-                  runway_bearing_deg: float = 0.0) -> tuple[MissionItem, ...]:
+                  runway_bearing_deg: float = 0.0, loiter: LoiterDown | None = None) -> tuple[MissionItem, ...]:
     """The items for a waypoint polyline given as ints (degrees * 1e7): point 0
     is the start (home and takeoff), points 1.. the NAV_WAYPOINTs; ``yaw_deg``
     one per point (the first is unused). ``acceptance_m`` (one per point) replaces
     ``vehicle.acceptance_radius_m`` in the waypoints' param2. A plane landing
     (``approach_e7``, the approach waypoint) ends in DO_LAND_START, the approach
-    waypoint and NAV_LAND instead of a waypoint at the goal."""
+    waypoint and NAV_LAND instead of a waypoint at the goal; with ``loiter`` the
+    approach point is a loiter-down's centre and NAV_LOITER_TO_ALT replaces the
+    approach waypoint."""
     firmware = Firmware(vehicle.firmware)
     plane = vehicle.vehicle_type == "plane"
     kinematics = vehicle.kinematics
@@ -228,9 +247,17 @@ def mission_items(x_e7: Sequence[int], y_e7: Sequence[int], vehicle: VehicleConf
         # jumps here); the descent runs on the slope from the approach waypoint's
         # height to NAV_LAND, along the final leg.
         items.append(MissionItem(command=mavlink.MAV_CMD_DO_LAND_START, frame=FRAME_REL, x=end_x, y=end_y))
-        items.append(MissionItem(command=mavlink.MAV_CMD_NAV_WAYPOINT, frame=FRAME_REL,
-                                 param4=0.0 if ardupilot else float(yaw_deg[-1]),
-                                 x=int(approach_e7[0]), y=int(approach_e7[1]), z=float(vehicle.cruise_alt_m)))
+        if loiter is not None:
+            # NAV_LOITER_TO_ALT: param2 the radius (negative: counter-clockwise; AP_Mission
+            # keeps whole metres and the sign as loiter_ccw), param4 1 = leave on the
+            # tangent and fly the final leg from there (loiter_xtrack).
+            items.append(MissionItem(command=mavlink.MAV_CMD_NAV_LOITER_TO_ALT, frame=FRAME_REL,
+                                     param2=float(round(loiter.radius_m)) * loiter.direction, param4=1.0,
+                                     x=int(approach_e7[0]), y=int(approach_e7[1]), z=float(loiter.alt_m)))
+        else:
+            items.append(MissionItem(command=mavlink.MAV_CMD_NAV_WAYPOINT, frame=FRAME_REL,
+                                     param4=0.0 if ardupilot else float(yaw_deg[-1]),
+                                     x=int(approach_e7[0]), y=int(approach_e7[1]), z=float(vehicle.cruise_alt_m)))
         items.append(MissionItem(command=mavlink.MAV_CMD_NAV_LAND, frame=FRAME_REL, param4=float(yaw_deg[-1]),
                                  x=end_x, y=end_y, z=0.0))
     elif vehicle.end_action == "RTL":
@@ -306,9 +333,14 @@ def runway_direction(config: MissionConfig) -> tuple[float, float] | None:
     return float(dc), float(dr)
 
 
-def predict_cells(config: MissionConfig, cells: Sequence[Cell], obstacles: MapObstacles) -> PredictedTrack:
+def predict_cells(config: MissionConfig, cells: Sequence[Cell], obstacles: MapObstacles,
+                  margin_only: MapObstacles | None = None, landing: str = "straight",
+                  loiter_side: int = 1) -> PredictedTrack:
     """The predicted track along waypoint cells, checked: the turn limit, the room
-    of every turn, the takeoff and landing, and the clearance margin.
+    of every turn, the takeoff and landing, and the clearance margin plus the
+    prediction's error (``obstacles``; for a vehicle whose error is confined to
+    its corners, that only near them and ``margin_only`` elsewhere); a plane
+    lands as ``landing`` says (straight, or loiter on ``loiter_side``).
     TurnLimitError or UnflyableError otherwise."""
     geo, vehicle = config.geo, config.vehicle
     assert geo is not None
@@ -317,32 +349,59 @@ def predict_cells(config: MissionConfig, cells: Sequence[Cell], obstacles: MapOb
     lat, lon = cell2geodetic(rows, cols, geo, config.grid.shape)
     # The map lies at the origin's altitude; that is where its angles are exact.
     check_turns(lat, lon, vehicle.max_turn_deg, names, alt_m=geo.origin_alt_m)
-    track = predict_track(cell_xy(cells, geo.cell_size_m), vehicle.kinematics, end_action=vehicle.end_action,
-                          cruise_alt_m=vehicle.cruise_alt_m, runway_dir_xy=runway_direction(config), names=names,
-                          hint=_unflyable_hint(config))
-    check_track(track, obstacles, names)
+    xy = cell_xy(cells, geo.cell_size_m)
+    zone_m = vehicle.kinematics.track_error_zone_m
+    if zone_m is not None and margin_only is not None:
+        corners = shapely.unary_union([Point(p).buffer(zone_m) for p in xy[1:-1]])
+        obstacles = replace(obstacles, blocked=shapely.unary_union([margin_only.blocked,
+                                                                    obstacles.blocked.intersection(corners)]))
+        shapely.prepare(obstacles.blocked)
+
+    track = predict_track(xy, vehicle.kinematics, end_action=vehicle.end_action, cruise_alt_m=vehicle.cruise_alt_m,
+                          runway_dir_xy=runway_direction(config), names=names, hint=_unflyable_hint(config),
+                          landing=landing, loiter_side=loiter_side)
+    check_track(track, obstacles, names, error_m=vehicle.kinematics.track_error_m)
     return track
 
 
 def flight_plan(config: MissionConfig, result: PlanResult) -> FlightPlan:
     """The legs to fly for a planned path: the any-angle (smoothed) legs when they
-    pass every check, else the planned grid waypoints; the error of the planned
-    waypoints when neither passes."""
+    pass every check, else the planned grid waypoints; a plane lands straight
+    if either does so, else by a loiter-down. The error of the planned
+    waypoints when nothing passes (with the loiter-down's, for a plane)."""
     geo, vehicle = config.geo, config.vehicle
     assert geo is not None
-    obstacles = MapObstacles.from_grid(config.grid, geo.cell_size_m, vehicle.clearance_margin_m)
+    # Legs and the predicted track keep the margin plus the prediction's known error, so
+    # that the flown track keeps the margin itself.
+    obstacles = MapObstacles.from_grid(config.grid, geo.cell_size_m,
+                                       vehicle.clearance_margin_m + vehicle.kinematics.track_error_m)
+    margin_only = None
+    if vehicle.kinematics.track_error_zone_m is not None:
+        margin_only = MapObstacles.from_grid(config.grid, geo.cell_size_m, vehicle.clearance_margin_m)
     grid_cells = waypoints_from_path(result.path)
     smoothed = smooth_path(result.path, obstacles) if config.any_angle else grid_cells
-    if smoothed != grid_cells:
-        try:
-            track = predict_cells(config, smoothed, obstacles)
-            return FlightPlan(cells=smoothed, track=track, smoothed=True,
-                              names=tuple(_point_names(smoothed, vehicle)), grid_waypoints=len(grid_cells) - 1)
-        except (UnflyableError, TurnLimitError) as e:
-            log.info("%s: the any-angle legs do not pass (%s); keeping the grid waypoints", config.source, e)
-    track = predict_cells(config, grid_cells, obstacles)
-    return FlightPlan(cells=grid_cells, track=track, smoothed=False,
-                      names=tuple(_point_names(grid_cells, vehicle)), grid_waypoints=len(grid_cells) - 1)
+    legs = ([smoothed] if smoothed != grid_cells else []) + [grid_cells]
+    landings = [("straight", 1)]
+    if vehicle.vehicle_type == "plane" and vehicle.end_action == "LAND":
+        # Where no straight approach fits: a loiter-down on either side of the final leg.
+        landings += [("loiter", 1), ("loiter", -1)]
+    failed: dict[str, Exception] = {}
+    for landing, side in landings:
+        for cells in legs:
+            try:
+                track = predict_cells(config, cells, obstacles, margin_only, landing, side)
+            except (UnflyableError, TurnLimitError) as e:
+                log.info("%s: the %s legs with a %s landing do not pass (%s)", config.source,
+                         "any-angle" if cells is not grid_cells else "grid", landing, e)
+                if cells is grid_cells:
+                    failed.setdefault(landing, e)
+                continue
+            return FlightPlan(cells=cells, track=track, smoothed=cells is not grid_cells,
+                              names=tuple(_point_names(cells, vehicle)), grid_waypoints=len(grid_cells) - 1)
+    straight = failed["straight"]
+    if "loiter" not in failed or isinstance(straight, TurnLimitError):
+        raise straight
+    raise UnflyableError(f"{straight}; no loiter-down fits either: {failed['loiter']}")
 
 
 def build_mission(config: MissionConfig, result: PlanResult, *, fence: bool = False) -> Mission:
@@ -375,15 +434,20 @@ def build_mission(config: MissionConfig, result: PlanResult, *, fence: bool = Fa
     yaw = np.concatenate(([0.0], np.round(leg_bearings_deg(x / 1e7, y / 1e7, geo.origin_alt_m)) % 360.0))
     acceptance = None
     approach = None
+    loiter = None
     runway = 0.0
     if vehicle.vehicle_type == "plane":
         # ArduPlane switches within param2 metres (a byte) when it is set: where the turn begins.
         acceptance = [min(255.0, float(math.ceil(v - 1e-6))) if v > 0 else 0.0 for v in plan.track.switch_m]
-        if plan.track.approach_xy is not None:
-            ar, ac = xy_cell(np.asarray(plan.track.approach_xy), geo.cell_size_m)[0]
+        landing_xy = plan.track.approach_xy if plan.track.loiter is None else plan.track.loiter[:2]
+        if landing_xy is not None:
+            ar, ac = xy_cell(np.asarray(landing_xy), geo.cell_size_m)[0]
             alat, alon = cell2geodetic(ar, ac, geo, grid.shape)
             ax, ay = deg_to_e7(alat, alon)
             approach = (int(ax), int(ay))
+        if plan.track.loiter is not None:
+            loiter = LoiterDown(radius_m=plan.track.loiter[2], direction=plan.track.loiter[3],
+                                alt_m=vehicle.kinematics.loiter_land_alt_m)
         runway_xy = runway_direction(config)
         if runway_xy is None:
             runway = float(yaw[1]) if len(yaw) > 1 else 0.0
@@ -391,7 +455,7 @@ def build_mission(config: MissionConfig, result: PlanResult, *, fence: bool = Fa
             e, n = cell2enu(np.array([0.0, runway_xy[1]]), np.array([0.0, runway_xy[0]]), geo, grid.shape)
             runway = float(round(math.degrees(math.atan2(e[1] - e[0], n[1] - n[0]))) % 360.0)
     items = mission_items(x, y, vehicle, home_alt_m=geo.origin_alt_m, yaw_deg=yaw, acceptance_m=acceptance,
-                          approach_e7=approach, runway_bearing_deg=runway)
+                          approach_e7=approach, runway_bearing_deg=runway, loiter=loiter)
     fence_part = fence_items(grid, geo) if fence else ()
     rally = rally_items(config.rally, geo, grid.shape, vehicle.cruise_alt_m)
     home = (int(x[0]) / 1e7, int(y[0]) / 1e7, float(geo.origin_alt_m))

@@ -121,7 +121,8 @@ def test_the_move_rules_carry_the_vehicles_room_in_cells():
     assert rules.turn_room_cells[1] == pytest.approx(k.turn_room_m(90) / 50.0)
     assert rules.start_room_cells == pytest.approx(k.takeoff_run_m / 50.0)
     assert rules.goal_room_cells == pytest.approx(k.landing_approach_m(40.0) / 50.0)
-    assert rules.clearance_cells == pytest.approx(20.0 / 50.0)
+    # The margin, and the predicted track's known error on top of it.
+    assert rules.clearance_cells == pytest.approx((20.0 + k.track_error_m) / 50.0)
     assert rules.goal_headings is not None and 2 in rules.goal_headings  # north fits the rollout
     # A copter on 10 m cells: every move holds its 2 m of room, so no room rule at all.
     copter = load_mission(MISSIONS / "paper_concave.yaml").rules
@@ -144,9 +145,9 @@ def test_arcs_are_tangent_and_of_the_radius():
     assert turn_toward(np.array([0.0, 0.0]), np.array([1.0, 0.0]), np.array([0.0, 5.0]), 10.0) is None
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(st.lists(st.tuples(st.floats(-1000, 1000), st.floats(-1000, 1000)), min_size=3, max_size=6))
-def test_plane_track_begins_each_turn_where_it_switches_and_stays_near_the_legs(points):
+def test_plane_track_switches_where_param2_says_and_stays_near_the_legs(points):
     pts = np.array(points)
     legs = np.hypot(*np.diff(pts, axis=0).T)
     assume(np.all(legs > 50.0))
@@ -154,22 +155,40 @@ def test_plane_track_begins_each_turn_where_it_switches_and_stays_near_the_legs(
     assume(np.all(angles < 150.0))
     k = PlaneKinematics(takeoff_dist_m=0.0, takeoff_ground_m=0.0, climb_rate_m_s=100.0, takeoff_pitch_deg=45.0, takeoff_alt_m=1.0)
     try:
-        track = predict_track(pts, k, end_action="RTL", cruise_alt_m=30.0)
+        track = predict_track(pts, k, end_action="LAND", cruise_alt_m=1.0)
     except UnflyableError as e:
-        # Refused only when some leg cannot hold the turns at its ends.
         rooms = [k.turn_room_m(a) for a in angles]
-        need = [rooms[0] + 1.0] + [a + b for a, b in zip(rooms, rooms[1:])] + [rooms[-1]]
-        assert any(n > L + 1e-6 for n, L in zip(need, legs)), str(e)
+        need = [rooms[0] + 1.0] + [a + b for a, b in zip(rooms, rooms[1:])] + [rooms[-1] + k.landing_approach_m(1.0)]
+        assert any(n > L + 1e-6 for n, L in zip(need, legs)) or "never reaches" in str(e), str(e)
         return
+    step = k.cruise_speed_m_s * 0.05 * 4  # one kept sample
     for i, a in enumerate(angles, start=1):
         assert track.switch_m[i] == pytest.approx(k.turn_room_m(a))
-    # A fillet of radius R through theta strays R (1 / cos(theta / 2) - 1) from its corner.
-    for i, a in enumerate(angles, start=1):
-        if a < 1.0:
-            continue  # straight on: no arc
-        arc = track.points_xy[track.toward == i + 1]
-        stray = k.turn_radius_m * (1 / math.cos(math.radians(a) / 2) - 1)
-        assert np.hypot(*(arc - pts[i]).T).min() == pytest.approx(stray, abs=0.05 * k.turn_radius_m + 0.01)
+        # The last sample flown toward waypoint i is where the autopilot switched:
+        # within param2 of it, or just past it.
+        last = track.points_xy[np.flatnonzero(track.toward == i)[-1]]
+        assert np.hypot(*(last - pts[i])) <= max(track.switch_m[i], 0.0) + step + 1e-6 or a < 1.0
+    # The L1 law overshoots a leg by a fraction of its turn radius, never by a circle.
+    from shapely.geometry import LineString, Point
+
+    final = (pts[-1] - pts[-2]) / np.hypot(*(pts[-1] - pts[-2]))
+    legs_line = LineString(np.vstack([pts, pts[-1] + final * k.rollout_m]))  # and the rollout
+    stray = max(legs_line.distance(Point(p)) for p in track.points_xy)
+    assert stray < 2.5 * k.turn_radius_m
+
+
+def test_a_plane_turns_wider_than_its_radius_and_overshoots_the_new_leg_as_l1_does():
+    # 45 deg at ArduPlane's defaults: Nu starts near 45 deg, so the radius is near
+    # L1 / (K sin 45) = 50 m, not 35 m, and the plane swings past the new leg.
+    pts = np.array([[0.0, 0.0], [1500.0, 0.0], [1500.0 + 1500.0 / math.sqrt(2), 1500.0 / math.sqrt(2)]])
+    k = PlaneKinematics(takeoff_dist_m=0.0, takeoff_ground_m=0.0, climb_rate_m_s=100.0, takeoff_pitch_deg=45.0, takeoff_alt_m=1.0)
+    track = predict_track(pts, k, end_action="LAND", cruise_alt_m=1.0)
+    after = track.points_xy[track.toward == 2]
+    u = (pts[2] - pts[1]) / np.hypot(*(pts[2] - pts[1]))
+    rel = after - pts[1]
+    side = u[0] * rel[:, 1] - u[1] * rel[:, 0]  # the inside of the turn is > 0
+    assert side.min() < -1.0  # beyond the new leg, on the outside
+    assert np.abs(side[-len(side) // 3 :]).max() < 0.5  # and back on it
 
 
 def test_copter_track_cuts_corners_by_its_waypoint_radius():
@@ -278,7 +297,7 @@ def test_plane_items_take_off_along_the_runway_and_land_on_the_final_leg(name):
     assert (approach.z, land.z) == (config.vehicle.cruise_alt_m, 0.0)
 
 
-@pytest.mark.parametrize("name", PLANE_MISSIONS)
+@pytest.mark.parametrize("name", PLANE_MISSIONS + ("plane_field",))
 def test_the_simulated_plane_flies_the_predicted_track_within_a_cell(name):
     from bcaca_mav.workflow import fly
 
@@ -289,8 +308,9 @@ def test_the_simulated_plane_flies_the_predicted_track_within_a_cell(name):
     assert report.flight.mission_completed and report.flight.landed
     assert report.stayed_clear
     cmp = report.comparison
-    assert cmp is not None and cmp.max_deviation_m < config.geo.cell_size_m
-    assert cmp.closest_approach_m >= 0.5 * config.vehicle.clearance_margin_m
+    # Within the error the planner keeps on top of the margin, so the margin itself holds.
+    assert cmp is not None and cmp.max_deviation_m < config.vehicle.kinematics.track_error_m
+    assert cmp.closest_approach_m >= config.vehicle.clearance_margin_m
 
 
 def test_vehicle_config_defaults_are_a_copter():

@@ -36,7 +36,7 @@ def test_every_planner_is_registered():
 
 def test_the_bundled_missions_are_there():
     assert [p.stem for p in MISSIONS] == ["classic_g20", "geojson_zones", "geotiff_dsm", "paper_concave",
-                                          "paper_same_side", "plane_lake", "plane_ridge", "turnpenalty_g20"]
+                                          "paper_same_side", "plane_field", "plane_lake", "plane_ridge", "turnpenalty_g20"]
 
 
 @pytest.mark.parametrize("name", PLANNER_NAMES)
