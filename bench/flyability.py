@@ -159,7 +159,7 @@ def why_no_path(config: MissionConfig) -> str:
     tries = [
         (
             replace(r, goal_room_cells=0.0, goal_headings=None),
-            f"no straight final approach of {r.goal_room_cells * cell:.0f} m with room to roll out",
+            f"no straight final leg of {r.goal_room_cells * cell:.0f} m into the goal with room to roll out",
         ),
         (replace(r, start_room_cells=0.0), f"no straight takeoff run of {r.start_room_cells * cell:.0f} m"),
         (
