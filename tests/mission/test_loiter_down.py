@@ -122,4 +122,6 @@ def test_neither_landing_fits_one_line_with_both_reasons():
     with pytest.raises(UnflyableError) as e:
         build_mission(tight, result)
     text = str(e.value)
-    assert "\n" not in text and "needs 457 m of straight final leg" in text and "no loiter-down fits either" in text
+    straight = config.vehicle.kinematics.landing_approach_m(config.vehicle.cruise_alt_m)
+    assert "\n" not in text and f"needs {straight:.0f} m of straight final leg" in text
+    assert "no loiter-down fits either" in text
