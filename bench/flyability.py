@@ -318,16 +318,17 @@ def exact256() -> None:
     random_case = planners_bench.random_case
 
     case = random_case(256)
-    start, goal = case.queries[0]
+    problem = case.problems[0]
+    start, goal = problem.start, problem.goal
     print("| map | rules | length (cells) | time (s) |")
     print("|---|---|---|---|")
     for label, rules in (
         ("turn 90", MoveRules(max_turn_deg=90)),
         ("turn 90 + room 0.6 cells a side", MoveRules(max_turn_deg=90, turn_room_cells=(0.6,) * 4)),
     ):
-        shortest_path(case.grid, start, goal, rules)  # warm the per-map move lists
+        shortest_path(problem.grid, start, goal, rules)  # warm the per-map move lists
         t0 = time.perf_counter()
-        _, length = shortest_path(case.grid, start, goal, rules)
+        _, length = shortest_path(problem.grid, start, goal, rules)
         print(f"| {case.name} | {label} | {length:.2f} | {time.perf_counter() - t0:.3f} |")
     grid, s, g = concave_map(np.random.default_rng(5), 256)
     vehicle = VehicleConfig(
