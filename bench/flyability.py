@@ -16,7 +16,12 @@ the map's edge against the clearance margin; the largest distance from a flown
 sample to the predicted track (target under one cell); planned (grid path),
 predicted and flown length; waypoints per mission now and as built before
 (grid turn points of the path planned without the vehicle's rules); planning
-time. Copters fly the maps on 10 m cells, planes on 50 m cells.
+time. Copters fly the maps on 10 m cells, planes on 50 m cells. Planning and
+the predicted track keep the clearance margin plus the prediction's known
+error (the vehicle's track_error_m: 1.5 waypoint radii near a copter's
+corners, a tenth of a plane's turn radius anywhere), so that the flown track
+keeps the margin itself; a plane that has no room for a straight final
+approach lands by a loiter-down.
 """
 
 from __future__ import annotations
@@ -72,6 +77,7 @@ class Outcome:
     waypoints: int = 0
     waypoints_before: int = 0
     plan_s: float = 0.0
+    loiter_down: bool = False
 
 
 def as_vehicle(config: MissionConfig, vehicle_type: str, cell_m: float) -> MissionConfig:
@@ -153,7 +159,7 @@ def why_no_path(config: MissionConfig) -> str:
     tries = [
         (
             replace(r, goal_room_cells=0.0, goal_headings=None),
-            f"no straight final approach of {r.goal_room_cells * cell:.0f} m with room to roll out",
+            f"no straight final leg of {r.goal_room_cells * cell:.0f} m into the goal with room to roll out",
         ),
         (replace(r, start_room_cells=0.0), f"no straight takeoff run of {r.start_room_cells * cell:.0f} m"),
         (
@@ -214,6 +220,7 @@ def evaluate(name: str, config: MissionConfig, planner: str) -> Outcome:
         return out
     fp = flight_plan(config, result)
     out.waypoints = len(fp.cells) - 1
+    out.loiter_down = fp.track.loiter is not None
     track = fly_direct(config, mission)
     out.entered = len(obstacle_cells_on_track(config, track))
     lat = np.array([p[0] for p in track])
@@ -311,16 +318,17 @@ def exact256() -> None:
     random_case = planners_bench.random_case
 
     case = random_case(256)
-    start, goal = case.queries[0]
+    problem = case.problems[0]
+    start, goal = problem.start, problem.goal
     print("| map | rules | length (cells) | time (s) |")
     print("|---|---|---|---|")
     for label, rules in (
         ("turn 90", MoveRules(max_turn_deg=90)),
         ("turn 90 + room 0.6 cells a side", MoveRules(max_turn_deg=90, turn_room_cells=(0.6,) * 4)),
     ):
-        shortest_path(case.grid, start, goal, rules)  # warm the per-map move lists
+        shortest_path(problem.grid, start, goal, rules)  # warm the per-map move lists
         t0 = time.perf_counter()
-        _, length = shortest_path(case.grid, start, goal, rules)
+        _, length = shortest_path(problem.grid, start, goal, rules)
         print(f"| {case.name} | {label} | {length:.2f} | {time.perf_counter() - t0:.3f} |")
     grid, s, g = concave_map(np.random.default_rng(5), 256)
     vehicle = VehicleConfig(
@@ -420,8 +428,9 @@ def main(argv: list[str] | None = None) -> int:
         if o.refused:
             print(f"| {o.name} | {o.vehicle} | refused: {o.refused} | | | | | | {1000 * o.plan_s:.0f} |")
         else:
+            result = "flown, loiter-down landing" if o.loiter_down else "flown"
             print(
-                f"| {o.name} | {o.vehicle} | flown | {o.entered} | {fmt(o.closest_m)} ({o.margin_m:g}) | "
+                f"| {o.name} | {o.vehicle} | {result} | {o.entered} | {fmt(o.closest_m)} ({o.margin_m:g}) | "
                 f"{fmt(o.deviation_m)} | {o.planned_m:.0f} / {o.predicted_m:.0f} / {o.flown_m:.0f} | "
                 f"{o.waypoints} / {o.waypoints_before} | {1000 * o.plan_s:.0f} |"
             )
