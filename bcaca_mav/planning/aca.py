@@ -19,6 +19,7 @@ rounds, so they are computed once a round, not at every step.
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass
@@ -37,9 +38,12 @@ from bcaca_mav.planning.moves import (
     check_endpoints,
     move_mask,
     path_turns,
+    path_violation,
 )
 from bcaca_mav.planning.params import AcaParams
 from bcaca_mav.planning.result import PlanResult
+
+logger = logging.getLogger(__name__)
 
 # Cell weights are scaled into [_FLOOR, 1] each round, and the goal gets
 # _GOAL_WEIGHT: a roulette draw of at least 2**-53 of the wheel then always
@@ -207,6 +211,16 @@ def plan_aca(grid: GridMap, start: Cell, goal: Cell, rules: MoveRules,
     record = dict(ants_lost_per_round=tuple(lost_per_round),
                   best_length_per_round=tuple(best_per_round), ants_per_round=params.ants,
                   extra={"tau": tau.reshape(grid.shape), "trapped_trajectory": trapped})
+    if best_path is not None:
+        # The ants walk under the turn limit only; a path that breaks the room
+        # rules (moves.py) is no result.
+        why = path_violation(grid, [(int(i) // cols, int(i) % cols) for i in best_path], rules)
+        if why is not None:
+            logger.warning("aca: the colony's path breaks a move rule: %s", why)
+            record["extra"]["violation"] = why
+            # No round found a path under the rules.
+            record["best_length_per_round"] = (math.inf,) * len(best_per_round)
+            best_path = None
     if best_path is None:
         return PlanResult(planner="aca", success=False, path=(), length_cells=math.inf,
                           turns=0, max_turn_deg=0, time_s=time.perf_counter() - t0,

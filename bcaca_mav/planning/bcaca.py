@@ -36,6 +36,7 @@ round then step together, each step one table look-up and one draw.
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import replace
@@ -57,10 +58,13 @@ from bcaca_mav.planning.moves import (
     move_mask,
     path_length,
     path_turns,
+    path_violation,
 )
 from bcaca_mav.planning.params import BcacaParams
 from bcaca_mav.planning.result import PlanResult
 from bcaca_mav.planning.sector import obstacle_terms, shift_to_move
+
+logger = logging.getLogger(__name__)
 
 #: Guided mode: width of the goal term f1 = exp(-regret / T), in cells of
 #: detour. With a1 = 1/3, f1^a1 makes a move that costs one cell more than the
@@ -356,16 +360,26 @@ def _plan(grid: GridMap, start: Cell, goal: Cell, rules: MoveRules,
     final = colony.best_path
     if final is not None and not colony.paper and params.local_search:
         final = corridor_search(grid, final, rules)
+    extra = {"trapped_trajectory": trapped_example}
+    if final is not None:
+        # The ants walk under the turn limit only (their state is cell and
+        # heading); the room rules, which the corridor search does keep, are
+        # checked here, and a path that breaks them is no result.
+        why = path_violation(grid, final, rules)
+        if why is not None:
+            logger.warning("%s: the colony's path breaks a move rule: %s", name, why)
+            extra["violation"] = why
+            # No round found a path under the rules.
+            best_per_round = [math.inf] * len(best_per_round)
+            final = None
     if final is None:
         return PlanResult(planner=name, success=False, path=(), length_cells=math.inf, turns=0,
                           max_turn_deg=0, ants_lost_per_round=tuple(lost_per_round),
                           best_length_per_round=tuple(best_per_round),
                           time_s=time.perf_counter() - t0, ants_per_round=params.ants,
-                          colony_best_length_cells=math.inf,
-                          extra={"trapped_trajectory": trapped_example})
+                          colony_best_length_cells=math.inf, extra=extra)
     turns, max_turn = path_turns(final, rules.start_heading)
     return PlanResult(planner=name, success=True, path=tuple(final), length_cells=path_length(final),
                       turns=turns, max_turn_deg=max_turn, ants_lost_per_round=tuple(lost_per_round),
                       best_length_per_round=tuple(best_per_round), time_s=time.perf_counter() - t0,
-                      ants_per_round=params.ants, colony_best_length_cells=ants_best,
-                      extra={"trapped_trajectory": trapped_example})
+                      ants_per_round=params.ants, colony_best_length_cells=ants_best, extra=extra)

@@ -57,10 +57,10 @@ import numpy as np
 
 from bcaca_mav.errors import ConfigError, NoPathError
 from bcaca_mav.grid import Cell, GridMap
+from bcaca_mav.planning.legroom import LegRoom, advance, arrives, octile, to_go_bound
 from bcaca_mav.planning.moves import (
     DIR_COL,
     DIR_ROW,
-    DIRECTIONS,
     NO_HEADING,
     STEP_LENGTH,
     MoveRules,
@@ -73,7 +73,7 @@ from bcaca_mav.planning.moves import (
 )
 from bcaca_mav.planning.params import ColonyParams
 from bcaca_mav.planning.result import PlanResult
-from bcaca_mav.planning.sector import obstacle_terms
+from bcaca_mav.planning.sector import sector_offsets
 from bcaca_mav.planning.shortcuts import improve_path
 
 logger = logging.getLogger(__name__)
@@ -82,12 +82,12 @@ SQRT2 = math.sqrt(2.0)
 PHEROMONE_RANGE = 20.0
 
 
-def octile_to(grid_shape: tuple[int, int], goal: Cell) -> np.ndarray:
-    """float (rows * cols,): the octile distance from every cell to the goal,
-    obstacles ignored. A closed formula of the goal's position (what an ant
-    knows of the goal), not a search."""
+def octile_to(grid_shape: tuple[int, int], goal: Cell, cells: np.ndarray | None = None) -> np.ndarray:
+    """float: the octile distance to the goal from every cell (flat order), or
+    from the given flat cells, obstacles ignored. A closed formula of the
+    goal's position (what an ant knows of the goal), not a search."""
     rows, cols = grid_shape
-    r, c = np.divmod(np.arange(rows * cols), cols)
+    r, c = np.divmod(np.arange(rows * cols) if cells is None else np.asarray(cells), cols)
     dr, dc = np.abs(r - goal[0]), np.abs(c - goal[1])
     return np.maximum(dr, dc) + (SQRT2 - 1.0) * np.minimum(dr, dc)
 
@@ -97,86 +97,172 @@ class Board:
     """What does not change while the ants fly. Cells are flat indices
     i = row * cols + col, states i * 9 + heading.
 
-    moves: bool (cells, 8), move k from cell i keeps the map and corner rules
-    (and does not re-enter the start when the start has no heading);
-    turn_ok: bool (9, 8), [heading, move] within the turn limit;
-    offset: int (8,), the flat index change of move k;
-    obstacle: float (cells, 8), f2^a2 f3^a3 of the candidate move k enters.
+    moves: bool (cells, 8), move k from cell i keeps the map, corner and
+    clearance rules; turn_ok: bool (9, 8), [heading, move] within the turn limit;
+    offset: int (8,), the flat index change of move k; free: bool (cells,);
+    sector_row, sector_col, sector_dist (8, n) and sector_size (8,): the
+    prediction sector of a candidate entered by move k (sector.py), which the
+    ants sense where they fly (eqs. 7-8), not over the whole map;
+    exponents: (a2, a3, d0) of the obstacle term; no_return: moves into the
+    start cell are not taken (a start without heading); legs: the room rules.
     """
 
+    rows: int
     cols: int
     moves: np.ndarray
     turn_ok: np.ndarray
     offset: np.ndarray
-    obstacle: np.ndarray
+    free: np.ndarray
+    sector_row: np.ndarray
+    sector_col: np.ndarray
+    sector_dist: np.ndarray
+    sector_size: np.ndarray
+    exponents: tuple[float, float, float]
     start_state: int
     goal_cell: int
+    no_return: bool
+    legs: LegRoom
 
 
 def board(grid: GridMap, start: Cell, goal: Cell, rules: MoveRules, params: ColonyParams) -> Board:
     rows, cols = grid.shape
-    mask = move_mask(grid, rules)
-    if rules.start_heading is None:
+    sectors = [sector_offsets(k, params.rr, params.half_angle_deg) for k in range(8)]
+    width = max(1, max(len(s) for s in sectors))
+    sector_row = np.zeros((8, width), dtype=np.int64)
+    sector_col = np.zeros((8, width), dtype=np.int64)
+    sector_dist = np.zeros((8, width))
+    for k, cells in enumerate(sectors):
+        for j, (orow, ocol, dist) in enumerate(cells):
+            sector_row[k, j], sector_col[k, j], sector_dist[k, j] = orow, ocol, dist
+    _, a2, a3 = params.alphas
+    h0 = NO_HEADING if rules.start_heading is None else rules.start_heading
+    return Board(
+        rows=rows,
+        cols=cols,
+        moves=move_mask(grid, rules).reshape(rows * cols, 8),
+        turn_ok=allowed_turns(rules),
+        offset=(DIR_ROW * cols + DIR_COL).astype(np.int64),
+        free=np.ascontiguousarray(grid.free.reshape(-1)),
+        sector_row=sector_row,
+        sector_col=sector_col,
+        sector_dist=sector_dist,
+        sector_size=np.array([len(s) for s in sectors], dtype=np.int64),
+        exponents=(float(a2), float(a3), float(params.d0_cells)),
+        start_state=(start[0] * cols + start[1]) * 9 + h0,
+        goal_cell=goal[0] * cols + goal[1],
         # A start without heading allows any first move, so no shortest path
         # comes back to it; the paper counts an ant that does as lost. With a
         # start heading the vehicle may have to loop back over its start.
-        mask = mask.copy()
-        for k, (dr, dc) in enumerate(DIRECTIONS):
-            r0, c0 = start[0] - dr, start[1] - dc
-            if 0 <= r0 < rows and 0 <= c0 < cols:
-                mask[r0, c0, k] = False
-    f2, f3 = obstacle_terms(grid, params.rr, params.half_angle_deg, params.d0_cells)
-    _, a2, a3 = params.alphas
-    # A weighted geometric mean rather than the paper's sum (eq. 9): with the
-    # sum, f2 and f3 are ~1 in open space and floor every candidate at
-    # a2 + a3, which drowns the goal term. f1 ** a1 enters in the walk.
-    obstacle = (f2**a2) * (f3**a3)
-    h0 = NO_HEADING if rules.start_heading is None else rules.start_heading
-    return Board(
-        cols=cols,
-        moves=mask.reshape(rows * cols, 8),
-        turn_ok=allowed_turns(rules),
-        offset=(DIR_ROW * cols + DIR_COL).astype(np.int64),
-        obstacle=np.ascontiguousarray(obstacle.reshape(rows * cols, 8)),
-        start_state=(start[0] * cols + start[1]) * 9 + h0,
-        goal_cell=goal[0] * cols + goal[1],
+        no_return=rules.start_heading is None,
+        legs=LegRoom.of(rules),
     )
 
 
 @dataclass
 class Memory:
-    """What the colony has learned, shared by every ant of every round.
+    """What the colony has learned, shared by every ant of every round. All
+    arrays start as zeros (or ones) and only the entries the ants reach are
+    written, so their cost follows the ants' paths rather than the map's area.
 
-    cell_to_go: float (cells,), a lower bound on the remaining length from the
-    cell whatever the heading (no turn limit), raised by the ants;
-    state_to_go: float (cells * 9,), the same per (cell, heading) under the
-    turn limit, inf for a dead end; tau: float (cells,), the pheromone.
+    cell_learned: float (cells,), a lower bound on the remaining length from
+    the cell whatever the heading (no turn limit, no room rules) as raised by
+    the ants, 0 where nothing was learned (the octile distance holds then);
+    state_to_go: float (cells * 9,), the same per (cell, heading) under the turn
+    limit (not the room rules), inf for a dead end at any slack; dead: float
+    (cells * 9,), slack + legs.offset at or below which the state is a dead end
+    (0: none); mark_slack, mark_value: float (cells * 9,), the same for a
+    finite bound: at or below that slack the remaining length is at least
+    mark_value (learned where the room rules forbid the best move); tau: float
+    (cells,), the pheromone; sensed: float (cells * 8,), the obstacle term
+    f2^a2 f3^a3 of move k from the cell once an ant sensed it (0: not yet; it
+    is always > 0).
     """
 
-    cell_to_go: np.ndarray
+    cell_learned: np.ndarray
     state_to_go: np.ndarray
+    dead: np.ndarray
+    mark_slack: np.ndarray
+    mark_value: np.ndarray
     tau: np.ndarray
+    sensed: np.ndarray
 
     @classmethod
     def fresh(cls, grid: GridMap, goal: Cell) -> Memory:
         n = grid.rows * grid.cols
-        return cls(cell_to_go=octile_to(grid.shape, goal), state_to_go=np.zeros(n * 9), tau=np.ones(n))
+        return cls(cell_learned=np.zeros(n), state_to_go=np.zeros(n * 9), dead=np.zeros(n * 9),
+                   mark_slack=np.zeros(n * 9), mark_value=np.zeros(n * 9), tau=np.ones(n),
+                   sensed=np.zeros(n * 8))
+
+    def cell_to_go(self, shape: tuple[int, int], goal: Cell) -> np.ndarray:
+        """float (cells,): the colony's lower bound on the remaining length per cell."""
+        return np.maximum(octile_to(shape, goal), self.cell_learned)
+
+
+@numba.njit(cache=True)
+def _sense(
+    cell, k, sensed, free, rows, cols, offset, sector_row, sector_col, sector_dist, sector_size, a2, a3, d0
+):  # pragma: no cover - compiled
+    """f2^a2 f3^a3 (eqs. 7-8, a weighted geometric mean) of the candidate that
+    move k enters from cell: what the ant senses in its prediction sector."""
+    v = sensed[cell * 8 + k]
+    if v > 0.0:
+        return v
+    nc = cell + offset[k]
+    r0, c0 = nc // cols, nc % cols
+    count = 0
+    nearest = np.inf
+    for j in range(sector_size[k]):
+        r, c = r0 + sector_row[k, j], c0 + sector_col[k, j]
+        if r < 0 or r >= rows or c < 0 or c >= cols or not free[r * cols + c]:
+            count += 1
+            if sector_dist[k, j] < nearest:
+                nearest = sector_dist[k, j]
+    if count == 0:
+        v = 1.0
+    else:
+        # A weighted geometric mean rather than the paper's sum (eq. 9): with the
+        # sum, f2 and f3 are ~1 in open space and floor every candidate at
+        # a2 + a3, which drowns the goal term. f1 ** a1 enters in the walk.
+        v = (1.0 / count) ** a2 * min(nearest / d0, 1.0) ** a3
+    sensed[cell * 8 + k] = v
+    return v
 
 
 @numba.njit(cache=True)
 def _fly(
-    moves,
+    b_moves,
     turn_ok,
     offset,
     step,
-    obstacle,
-    cell_to_go,
+    b_free,
+    rows,
+    cols,
+    sector_row,
+    sector_col,
+    sector_dist,
+    sector_size,
+    a2,
+    a3,
+    d0,
+    room,
+    start_room,
+    goal_room,
+    cap,
+    goal_ok,
+    dead_offset,
+    approach,
+    cell_learned,
     state_to_go,
+    dead,
+    mark_slack,
+    mark_value,
     tau,
+    sensed,
     rng,
     ants,
     start_state,
     goal_cell,
+    no_return,
     max_moves,
     learn,
     dead_ends,
@@ -188,6 +274,7 @@ def _fly(
     where,
     tag0,
     paths,
+    slacks,
     path_len,
     length,
     trail,
@@ -195,18 +282,24 @@ def _fly(
     arrived,
 ):  # pragma: no cover - compiled
     """Fly the ``ants`` ants of one round one after the other, drawing from
-    the numpy Generator rng (numba advances its state). Writes per ant a: paths[a, :path_len[a]] the states of its
-    path (loops and dead branches dropped) and length[a] its length,
-    trail[a, :trail_len[a]] every cell it flew over, arrived[a]. stamp/where: scratch (states,), which ant last
-    put a state on its path and where; tag0 keeps tags unique across rounds."""
+    the numpy Generator rng (numba advances its state). Writes per ant a:
+    paths[a, :path_len[a]] the states of its path (loops and dead branches
+    dropped), slacks[a, :path_len[a]] the leg slack at each (legroom.py),
+    length[a] its length, trail[a, :trail_len[a]] every cell it flew over,
+    arrived[a]. stamp/where: scratch (states,), which ant last put a state on
+    its path and where; tag0 keeps tags unique across rounds."""
     inf = np.inf
+    goal_row, goal_col = goal_cell // cols, goal_cell % cols
+    start_cell = start_state // 9
     value = np.empty(8)
     weight = np.empty(8)
+    after = np.empty(8)
     for a in range(ants):
         tag = tag0 + a + 1
         state = start_state
         depth = 0
         paths[a, 0] = state
+        slacks[a, 0] = -start_room
         stamp[state] = tag
         where[state] = 0
         trail[a, 0] = state // 9
@@ -215,47 +308,101 @@ def _fly(
         while t < max_moves:
             cell = state // 9
             h = state % 9
-            best = inf
+            slack = slacks[a, depth]
+            at_start = depth == 0
+            best = inf  # over the moves the room rules allow now
+            relaxed = inf  # over the moves the turn limit allows: the estimate of the state
             k_goal = -1
             for k in range(8):
                 value[k] = inf
-                if not (moves[cell, k] and turn_ok[h, k]):
+                if not (b_moves[cell, k] and turn_ok[h, k]):
                     continue
                 nc = cell + offset[k]
-                if nc == goal_cell:
-                    k_goal = k
-                    break
-                v = state_to_go[nc * 9 + k]
-                if cell_to_go[nc] > v:
-                    v = cell_to_go[nc]
-                value[k] = step[k] + v
-                if value[k] < best:
-                    best = value[k]
+                if no_return and nc == start_cell:
+                    continue
+                ok, ns = advance(h, slack, at_start, k, room, start_room, cap, step)
+                if nc == goal_cell and goal_ok[k]:
+                    if ok and arrives(k, ns, goal_room, goal_ok):
+                        k_goal = k
+                        break
+                    if step[k] < relaxed:
+                        relaxed = step[k]
+                # The remaining length from the candidate, as the colony knows it:
+                # what it learned, and the goal's position under the room rules
+                # (at any slack for the state's estimate, at this one for the choice).
+                known = state_to_go[nc * 9 + k]
+                if cell_learned[nc] > known:
+                    known = cell_learned[nc]
+                r, c = nc // cols, nc % cols
+                free_bound = to_go_bound(r, c, k, cap, goal_row, goal_col, goal_room, goal_ok, approach, step)
+                u = step[k] + max(known, free_bound)
+                if u < relaxed:
+                    relaxed = u
+                s2 = nc * 9 + k
+                if not ok or ns + dead_offset <= dead[s2] + 1e-12:
+                    continue
+                if ns + dead_offset <= mark_slack[s2] + 1e-12 and mark_value[s2] > known:
+                    known = mark_value[s2]
+                v = step[k] + max(known, free_bound)
+                if ns < cap:
+                    v = step[k] + max(known, to_go_bound(r, c, k, ns, goal_row, goal_col, goal_room, goal_ok, approach, step))
+                if v < inf:
+                    value[k] = v
+                    after[k] = ns
+                    if v < best:
+                        best = v
             if k_goal >= 0:
                 # The goal is a neighbour: f1 = 1/dist is infinite there.
                 t += 1
                 depth += 1
                 paths[a, depth] = goal_cell * 9 + k_goal
+                ok, ns = advance(h, slack, at_start, k_goal, room, start_room, cap, step)
+                slacks[a, depth] = ns
                 trail[a, t] = goal_cell
                 arrived[a] = True
                 break
             if learn:
                 # The cell's bound without the turn limit: any heading may
                 # take any free move, so it holds for every state of the cell.
-                relaxed = inf
+                cell_bound = inf
                 for k in range(8):
-                    if moves[cell, k]:
+                    if b_moves[cell, k]:
                         nc = cell + offset[k]
-                        v = 0.0 if nc == goal_cell else cell_to_go[nc]
-                        if step[k] + v < relaxed:
-                            relaxed = step[k] + v
-                if relaxed > cell_to_go[cell]:
-                    cell_to_go[cell] = relaxed
-                if best > state_to_go[state] and (best < inf or dead_ends):
-                    state_to_go[state] = best
-            elif best == inf and dead_ends:
+                        if no_return and nc == start_cell:
+                            continue
+                        if nc == goal_cell:
+                            v = 0.0
+                        else:
+                            v = octile(nc // cols - goal_row, nc % cols - goal_col)
+                            if cell_learned[nc] > v:
+                                v = cell_learned[nc]
+                        if step[k] + v < cell_bound:
+                            cell_bound = step[k] + v
+                if cell_bound > cell_learned[cell]:
+                    cell_learned[cell] = cell_bound
+                if relaxed > state_to_go[state] and (relaxed < inf or dead_ends):
+                    state_to_go[state] = relaxed
+                if state_to_go[state] + 1e-12 < best < inf:
+                    # The room rules forbid the best relaxed move here: what the
+                    # allowed ones offer holds at this slack and every lower one.
+                    # One mark per state; a newer one replaces an older it does
+                    # not dominate, and the same slack only ever rises (LRTA*).
+                    mark = slack + dead_offset
+                    old_mark, old_value = mark_slack[state], mark_value[state]
+                    if not (mark <= old_mark + 1e-12 and best <= old_value):
+                        if mark >= old_mark - 1e-12 or best > old_value:
+                            mark_slack[state] = mark
+                            mark_value[state] = best
+            elif relaxed == inf and dead_ends:
                 state_to_go[state] = inf
             if best == inf:
+                if dead_ends:
+                    # Dead at this slack, so at every lower one; at the cap, at any.
+                    mark = slack + dead_offset
+                    if mark > dead[state]:
+                        dead[state] = mark
+                    if slack >= cap - 1e-12:
+                        state_to_go[state] = inf
                 if backtrack and depth > 0:
                     # Turn back along the own track; the dead branch leaves the path.
                     depth -= 1
@@ -267,7 +414,9 @@ def _fly(
             total = 0.0
             for k in range(8):
                 if value[k] < inf:
-                    weight[k] = tau[cell + offset[k]] * math.exp((best - value[k]) * sharpness) * obstacle[cell, k]
+                    f23 = _sense(cell, k, sensed, b_free, rows, cols, offset, sector_row, sector_col, sector_dist,
+                                 sector_size, a2, a3, d0)
+                    weight[k] = tau[cell + offset[k]] * math.exp((best - value[k]) * sharpness) * f23
                 else:
                     weight[k] = 0.0
                 total += weight[k]
@@ -298,13 +447,18 @@ def _fly(
                             break
                         choose -= 1
             nxt = (cell + offset[pick]) * 9 + pick
+            ns = after[pick]
             t += 1
             trail[a, t] = nxt // 9
-            if loop_erasure and stamp[nxt] == tag and where[nxt] <= depth and paths[a, where[nxt]] == nxt:
-                depth = where[nxt]
+            w = where[nxt]
+            # A loop is cut only back to a visit with at least this slack, so
+            # that every move after it keeps the room rules (legroom.py).
+            if loop_erasure and stamp[nxt] == tag and w <= depth and paths[a, w] == nxt and slacks[a, w] >= ns - 1e-12:
+                depth = w
             else:
                 depth += 1
                 paths[a, depth] = nxt
+                slacks[a, depth] = ns
                 stamp[nxt] = tag
                 where[nxt] = depth
             state = nxt
@@ -343,20 +497,44 @@ def fly_round(
     length = np.empty(m)
     trail_len = np.empty(m, dtype=np.int64)
     arrived = np.empty(m, dtype=np.bool_)
+    slacks = np.empty((m, t_max + 1))
     stamp, where = scratch
+    legs = b.legs
+    a2, a3, d0 = b.exponents
     _fly(
         b.moves,
         b.turn_ok,
         b.offset,
         STEP_LENGTH,
-        b.obstacle,
-        memory.cell_to_go,
+        b.free,
+        b.rows,
+        b.cols,
+        b.sector_row,
+        b.sector_col,
+        b.sector_dist,
+        b.sector_size,
+        a2,
+        a3,
+        d0,
+        legs.room,
+        legs.start_room,
+        legs.goal_room,
+        legs.cap,
+        legs.goal_ok,
+        legs.offset,
+        legs.approach,
+        memory.cell_learned,
         memory.state_to_go,
+        memory.dead,
+        memory.mark_slack,
+        memory.mark_value,
         memory.tau,
+        memory.sensed,
         rng,
         m,
         b.start_state,
         b.goal_cell,
+        b.no_return,
         t_max,
         params.learn,
         params.dead_ends,
@@ -368,6 +546,7 @@ def fly_round(
         where,
         round_index * m,
         paths,
+        slacks,
         path_len,
         length,
         trail,
@@ -394,6 +573,12 @@ def update_pheromone(tau: np.ndarray, params: ColonyParams, paths: list[tuple[np
     if params.pheromone_bounds and math.isfinite(best_length):
         tau_max = q / best_length
         np.clip(tau, tau_max / PHEROMONE_RANGE, tau_max, out=tau)
+
+
+def start_is_dead(b: Board, memory: Memory) -> bool:
+    """Whether the ants have proven the start a dead end (at its own slack)."""
+    s = b.start_state
+    return not math.isfinite(memory.state_to_go[s]) or memory.dead[s] >= b.legs.start_slack + b.legs.offset - 1e-12
 
 
 def _check(params: ColonyParams) -> None:
@@ -439,7 +624,6 @@ def plan_bcaca(
         )
     b = board(grid, start, goal, rules, params)
     memory = Memory.fresh(grid, goal)
-    initial = memory.cell_to_go.copy()
     n_states = grid.rows * grid.cols * 9
     scratch = (np.zeros(n_states, dtype=np.int64), np.zeros(n_states, dtype=np.int64))
     cols = grid.cols
@@ -465,9 +649,10 @@ def plan_bcaca(
             trapped = tuple((int(c) // cols, int(c) % cols) for c in outcome.trapped)
         lost_per_round.append(outcome.lost)
         best_per_round.append(best_length)
-        if not math.isfinite(memory.state_to_go[b.start_state]):
+        if start_is_dead(b, memory):
             break
-    learned = int(np.count_nonzero(memory.cell_to_go > initial + 1e-9))
+    raised = np.flatnonzero(memory.cell_learned)
+    learned = int(np.count_nonzero(memory.cell_learned[raised] > octile_to(grid.shape, goal, raised) + 1e-9))
     extra = {"trapped_trajectory": trapped, "learned_cells": learned}
     def failed() -> PlanResult:
         return PlanResult(
@@ -486,17 +671,20 @@ def plan_bcaca(
         )
 
     if best_path is None:
-        if not math.isfinite(memory.state_to_go[b.start_state]):
+        if start_is_dead(b, memory):
+            room = " and the legs the turns, the start and the goal need" if rules.needs_room else ""
             raise NoPathError(
                 f"no path from {start} to {goal} with turns of at most {rules.max_turn_deg} degrees"
-                f"{'' if rules.corner_cutting else ' and no corner cutting'}: every move from the "
+                f"{'' if rules.corner_cutting else ' and no corner cutting'}{room}: every move from the "
                 f"start leads into a dead end the ants marked"
             )
         return failed()
-    final = [(int(c) // cols, int(c) % cols) for c in best_path]
+    ants_best = [(int(c) // cols, int(c) % cols) for c in best_path]
+    final = ants_best
     if params.local_search:
-        # Only the ants' own paths: the best of each round, shortened.
-        rule_mask = move_mask(grid, rules)
+        # Only the ants' own paths: the best of each round, shortened (the
+        # shortcuts keep the room rules themselves, shortcuts.py).
+        rule_mask = b.moves.reshape(grid.rows, grid.cols, 8)
         seen: set[bytes] = set()
         for candidate in round_bests:
             if candidate.tobytes() in seen:
@@ -504,11 +692,15 @@ def plan_bcaca(
             seen.add(candidate.tobytes())
             cells = [(int(c) // cols, int(c) % cols) for c in candidate]
             better = improve_path(grid, cells, rules, rule_mask, b.turn_ok)
-            # The rules are checked again as a whole (path_violation), so that a
-            # rule moves.py gains later cannot slip through the shortcut.
-            if path_length(better) < path_length(final) - 1e-9 and path_violation(grid, better, rules) is None:
+            if path_length(better) < path_length(final) - 1e-9:
                 final = better
+    # The rules are checked again as a whole, so that a rule moves.py gains
+    # later cannot slip through the walk or the shortcuts.
     why = path_violation(grid, final, rules)
+    if why is not None and final is not ants_best:
+        logger.error("bcaca: the shortened path breaks a move rule (%s); the ants' own best path instead", why)
+        final = ants_best
+        why = path_violation(grid, final, rules)
     if why is not None:
         # The walk knows the rules moves.py had when it was written (map, corner,
         # turn limit); a rule added there since must not let a path through.

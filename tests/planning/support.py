@@ -84,3 +84,18 @@ def assert_record_consistent(result: PlanResult, shown: str) -> None:
     assert math.isfinite(curve[-1]) == result.success, shown
     if result.success:
         assert result.length_cells <= result.colony_best_length_cells + 1e-9, shown
+
+
+def room_rules(draw, st, base: dict) -> dict:
+    """Random flyability rules (moves.MoveRules' room fields) drawn with the
+    hypothesis ``draw`` and strategies ``st``, added to ``base``: small enough
+    that a 6..12-cell map often still has a path, and now and then none."""
+    if not draw(st.booleans()):
+        return base
+    rooms = sorted(draw(st.lists(st.floats(0.0, 2.5), min_size=4, max_size=4)))
+    if draw(st.booleans()):
+        rooms[3] = math.inf  # no U-turn at all, as for a plane
+    headings = draw(st.one_of(st.none(), st.frozensets(st.integers(0, 7), min_size=1)))
+    return {**base, "turn_room_cells": tuple(rooms), "start_room_cells": draw(st.sampled_from([0.0, 0.0, 1.0, 2.5])),
+            "goal_room_cells": draw(st.sampled_from([0.0, 0.0, 1.5, 3.0])), "goal_headings": headings,
+            "clearance_cells": draw(st.sampled_from([0.0, 0.0, 0.3]))}

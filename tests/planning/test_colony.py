@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import bcaca_mav.planning.bcaca as guided_module
@@ -24,9 +24,11 @@ from bcaca_mav.grid import GridMap, from_rows
 from bcaca_mav.planning import colony
 from bcaca_mav.planning.bcaca import plan_bcaca_guided
 from bcaca_mav.planning.colony import Memory, board, fly_round, octile_to, plan_bcaca, update_pheromone
+from bcaca_mav.planning.legroom import LegRoom, advance, arrives, to_go_bound
 from bcaca_mav.planning.moves import (
     DIRECTIONS,
     NO_HEADING,
+    STEP_LENGTH,
     MoveRules,
     allowed_turns,
     move_mask,
@@ -36,7 +38,7 @@ from bcaca_mav.planning.moves import (
 from bcaca_mav.planning.params import ColonyParams
 from bcaca_mav.planning.shortcuts import improve_path
 
-from .support import MISSIONS, REPO, picture
+from .support import MISSIONS, REPO, picture, room_rules
 
 PLANNING = REPO / "bcaca_mav" / "planning"
 
@@ -169,42 +171,55 @@ def test_nothing_the_default_imports_reaches_a_map_search():
 
 
 @st.composite
-def small_maps(draw):
+def small_maps(draw, rooms=False):
     rows, cols = draw(st.integers(5, 11)), draw(st.integers(5, 11))
     cells = draw(st.lists(st.sampled_from([True, True, True, False]), min_size=rows * cols, max_size=rows * cols))
     free = np.array(cells, dtype=bool).reshape(rows, cols)
     free[0, 0] = free[-1, -1] = True
-    rules = MoveRules(
+    base = dict(
         max_turn_deg=draw(st.sampled_from([45, 90, 135, 180])),
         corner_cutting=draw(st.booleans()),
         start_heading=draw(st.one_of(st.none(), st.integers(0, 7))),
     )
+    rules = MoveRules(**(room_rules(draw, st, base) if rooms else base))
     return GridMap(free), rules, draw(st.integers(0, 2**32 - 1))
 
 
 def random_walk(grid, rules, rng, steps):
-    """A path under the rules from (0, 0), loops and all, as long as it lasts."""
-    mask, table = move_mask(grid, rules), allowed_turns(rules)
+    """A path under the rules from (0, 0), loops and all, as long as it lasts,
+    cut back to its last cell where it may end (the goal's room and headings)."""
+    mask, table, legs = move_mask(grid, rules), allowed_turns(rules), LegRoom.of(rules)
     pos, heading, path = (0, 0), NO_HEADING if rules.start_heading is None else rules.start_heading, [(0, 0)]
+    slack, end = legs.start_slack, 1
     for _ in range(steps):
-        ks = [k for k in range(8) if mask[pos[0], pos[1], k] and table[heading, k]]
-        if not ks:
+        moves = []
+        for k in range(8):
+            if mask[pos[0], pos[1], k] and table[heading, k]:
+                ok, after = advance(heading, slack, len(path) == 1, k, legs.room, legs.start_room, legs.cap, STEP_LENGTH)
+                if ok:
+                    moves.append((k, after))
+        if not moves:
             break
-        k = ks[int(rng.integers(len(ks)))]
+        k, slack = moves[int(rng.integers(len(moves)))]
         pos = (pos[0] + DIRECTIONS[k][0], pos[1] + DIRECTIONS[k][1])
         heading = k
         path.append(pos)
-    return path
+        if arrives(k, slack, legs.goal_room, legs.goal_ok):
+            end = len(path)
+    return path[:end]
 
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 @SETTINGS
-@given(problem=small_maps(), steps=st.integers(2, 80))
+@given(problem=small_maps(rooms=True), steps=st.integers(2, 80))
 def test_shortcuts_keep_the_rules_and_the_ends_and_never_lengthen(problem, steps):
     grid, rules, seed = problem
     path = random_walk(grid, rules, np.random.default_rng(seed), steps)
+    shown = picture(grid, path[0], path[-1], path=path) + f"\n{rules}\nwalk {path}"
+    # The walk's own account of the room rules (legroom.py) agrees with moves.py's.
+    assert path_violation(grid, path, rules) is None, shown
     better = improve_path(grid, path, rules)
     shown = picture(grid, path[0], path[-1], path=better) + f"\n{rules}\nwalk {path}"
     assert better[0] == path[0] and better[-1] == path[-1], shown
@@ -241,6 +256,31 @@ def test_octile_to_is_the_octile_distance(rows, cols, data):
     dr, dc = abs(r - goal[0]), abs(c - goal[1])
     assert got[r, c] == pytest.approx(max(dr, dc) + (math.sqrt(2) - 1) * min(dr, dc))
     assert got[goal] == 0.0
+    assert octile_to((rows, cols), goal, np.array([r * cols + c]))[0] == got[r, c]
+
+
+@settings(max_examples=200, deadline=None)
+@given(problem=small_maps(rooms=True), data=st.data())
+def test_the_goal_bound_under_the_room_rules_is_never_above_the_truth(problem, data):
+    # On an open map the true remaining length from a state is exact's shortest
+    # path from there; the closed-form bound the ants start from may not exceed it.
+    grid, rules, _ = problem
+    grid = GridMap(np.ones(grid.shape, dtype=bool))
+    rules = dataclasses.replace(rules, clearance_cells=0.0)
+    legs = LegRoom.of(rules)
+    goal = (data.draw(st.integers(0, grid.rows - 1)), data.draw(st.integers(0, grid.cols - 1)))
+    start = (data.draw(st.integers(0, grid.rows - 1)), data.draw(st.integers(0, grid.cols - 1)))
+    assume(start != goal)
+    k = data.draw(st.integers(0, 7))
+    from_state = dataclasses.replace(rules, start_heading=k)
+    try:
+        truth = exact_module.shortest_path(grid, start, goal, from_state)[1]
+    except NoPathError:
+        return
+    # exact's start owes the start's room; the bound is asked at the slack that gives.
+    bound = to_go_bound(start[0], start[1], k, legs.cap if rules.start_room_cells == 0 else -rules.start_room_cells,
+                        goal[0], goal[1], legs.goal_room, legs.goal_ok, legs.approach, STEP_LENGTH)
+    assert bound <= truth + 1e-9, (start, goal, k, rules, bound, truth)
 
 
 @given(tau=st.lists(st.floats(0.01, 100.0), min_size=6, max_size=6), best=st.floats(1.0, 50.0), bounds=st.booleans())
@@ -265,7 +305,9 @@ def test_what_the_colony_learns_is_never_wrong(problem):
     # Checked against the exact cost-to-go (the test may use the oracle; the
     # colony may not): every learned estimate stays at or below the true
     # remaining length, and a dead mark only ever falls on a state from which
-    # the goal cannot be reached.
+    # the goal cannot be reached. (Under the room rules the marks depend on the
+    # slack; that a solvable problem is never declared unsolvable is
+    # test_planner_properties' part.)
     grid, rules, seed = problem
     start, goal = (0, 0), (grid.rows - 1, grid.cols - 1)
     params = ColonyParams(ants=5, rounds=3, max_moves=200)
@@ -277,16 +319,44 @@ def test_what_the_colony_learns_is_never_wrong(problem):
     for i in range(params.rounds):
         fly_round(b, memory, params, rng, i, scratch)
     # The ants' graph: the rules, minus moves back into a start without heading.
-    truth = exact_module.cost_to_go(grid, goal, rules, b.moves.reshape(grid.rows, grid.cols, 8))
+    mask = b.moves.reshape(grid.rows, grid.cols, 8).copy()
+    if b.no_return:
+        for k, (dr, dc) in enumerate(DIRECTIONS):
+            if 0 <= start[0] - dr < grid.rows and 0 <= start[1] - dc < grid.cols:
+                mask[start[0] - dr, start[1] - dc, k] = False
+    truth = exact_module.cost_to_go(grid, goal, rules, mask)
     true_state = truth[:, :, :8].reshape(-1)
-    learned = np.maximum(memory.state_to_go.reshape(-1, 9)[:, :8].reshape(-1), np.repeat(memory.cell_to_go, 8))
+    cell_to_go = memory.cell_to_go(grid.shape, goal)
+    learned = np.maximum(memory.state_to_go.reshape(-1, 9)[:, :8].reshape(-1), np.repeat(cell_to_go, 8))
     goal_states = slice((goal[0] * grid.cols + goal[1]) * 8, (goal[0] * grid.cols + goal[1]) * 8 + 8)
     learned[goal_states] = 0.0
     finite = np.isfinite(true_state)
     assert (learned[finite] <= true_state[finite] + 1e-9).all(), picture(grid, start, goal)
     true_cell = np.where(np.isfinite(truth), truth, np.inf).min(axis=2).reshape(-1)
     ok = np.isfinite(true_cell)
-    assert (memory.cell_to_go[ok] <= true_cell[ok] + 1e-9).all(), picture(grid, start, goal)
+    assert (cell_to_go[ok] <= true_cell[ok] + 1e-9).all(), picture(grid, start, goal)
+    # Without the room rules every slack is the same: a dead mark is a dead end.
+    dead = memory.dead.reshape(-1, 9)[:, :8].reshape(-1) > 0
+    assert not (dead & finite).any(), picture(grid, start, goal)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(problem=small_maps(rooms=True), data=st.data())
+def test_under_random_room_rules_the_colony_finds_a_flyable_path_where_one_is_easy(problem, data):
+    # An open map and a path exact finds: the default colony (paper setting)
+    # must arrive, with a path that keeps every rule, room rules included.
+    grid, rules, seed = problem
+    grid = GridMap(np.ones(grid.shape, dtype=bool))
+    start, goal = (0, 0), (grid.rows - 1, grid.cols - 1)
+    try:
+        best = exact_module.shortest_path(grid, start, goal, rules)[1]
+    except NoPathError:
+        return
+    result = plan_bcaca(grid, start, goal, rules, ColonyParams(), np.random.default_rng(seed))
+    shown = picture(grid, start, goal, result) + f"\n{rules}, exact {best:.3f}"
+    assert result.success, shown
+    assert path_violation(grid, result.path, rules) is None, shown
+    assert result.length_cells >= best - 1e-9, shown
 
 
 # ------------------------------------------------- seeded behaviour

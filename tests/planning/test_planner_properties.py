@@ -1,5 +1,5 @@
 """Properties every planner must keep, on random small maps: a successful path
-keeps the move rules from start to goal, is never shorter than the exact
+keeps the move rules from start to goal (the room rules too, where drawn), is never shorter than the exact
 optimum, and one seed gives one result."""
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from .support import (
     assert_record_consistent,
     available_planners,
     picture,
+    room_rules,
     small_params,
     without_time,
 )
@@ -41,9 +42,9 @@ def problems(draw):
     # start == goal has its own test (test_start_is_goal).
     start = draw(st.sampled_from(open_cells))
     goal = draw(st.sampled_from([c for c in open_cells if c != start]))
-    rules = MoveRules(max_turn_deg=draw(st.sampled_from([45, 90, 135, 180])),
-                      corner_cutting=draw(st.booleans()),
-                      start_heading=draw(st.one_of(st.none(), st.integers(0, 7))))
+    rules = MoveRules(**room_rules(draw, st, dict(max_turn_deg=draw(st.sampled_from([45, 90, 135, 180])),
+                                                  corner_cutting=draw(st.booleans()),
+                                                  start_heading=draw(st.one_of(st.none(), st.integers(0, 7))))))
     seed = draw(st.integers(0, 2**32 - 1))
     return GridMap(free), start, goal, rules, seed
 

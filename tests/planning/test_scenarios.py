@@ -25,6 +25,9 @@ from .support import (
 # The baseline and the paper's literal mode lose ants by design (that is the
 # paper's point); the default BCACA, the guided one and exact must always arrive.
 MAY_FAIL = {"aca", "bcaca-paper"}
+# Their ants walk under the turn limit only: under room rules (plane missions)
+# their path may be refused, never returned.
+ROOM_BLIND = {"bcaca-guided"}
 
 
 def test_every_planner_is_registered():
@@ -44,15 +47,14 @@ def test_the_bundled_missions_are_there():
 def test_mission(mission, name):
     cfg = load_mission(mission)
     grid, start, goal, rules = cfg.grid, cfg.start, cfg.goal, cfg.rules
-    if rules.needs_room and name != "exact":
-        pytest.skip("the colony planners do not follow the turn-room rules yet; the builder refuses their "
-                    "unflyable paths (README: Flyable missions)")
     exact = plan_exact(grid, start, goal, rules)
     result = available_planners()[name](grid, start, goal, rules, default_params(name),
                                         np.random.default_rng(cfg.seed))
     shown = picture(grid, start, goal, result) + f"\nexact {exact.length_cells:.4f}"
-    if name not in MAY_FAIL:
+    if name not in MAY_FAIL and not (name in ROOM_BLIND and rules.needs_room):
         assert result.success, shown
+    if not result.success and rules.needs_room and name in ROOM_BLIND:
+        assert "violation" in result.extra, shown  # refused, saying why
     if result.success:
         assert path_violation(grid, result.path, rules) is None, shown
         assert result.length_cells >= exact.length_cells - 1e-9, shown
@@ -89,3 +91,17 @@ def test_bcaca_on_a_long_open_strip(name):
                                         np.random.default_rng(0))
     assert result.success and result.length_cells == pytest.approx(359.0), \
         picture(grid, (0, 0), (0, 359), result)
+
+
+@pytest.mark.parametrize("stem", ["plane_ridge", "plane_lake"])
+def test_the_plane_missions_plan_with_the_default_colony(stem):
+    cfg = load_mission(next(p for p in MISSIONS if p.stem == stem))
+    assert cfg.rules.needs_room
+    exact = plan_exact(cfg.grid, cfg.start, cfg.goal, cfg.rules)
+    for seed in range(3):
+        result = plan("bcaca", cfg.grid, cfg.start, cfg.goal, cfg.rules, default_params("bcaca"),
+                      np.random.default_rng(seed))
+        shown = picture(cfg.grid, cfg.start, cfg.goal, result) + f"\nexact {exact.length_cells:.4f}"
+        assert result.success, shown
+        assert path_violation(cfg.grid, result.path, cfg.rules) is None, shown
+        assert result.length_cells <= 1.10 * exact.length_cells, shown
