@@ -80,6 +80,10 @@ logger = logging.getLogger(__name__)
 SQRT2 = math.sqrt(2.0)
 #: max-min pheromone bounds, as a ratio tau_max / tau_min.
 PHEROMONE_RANGE = 20.0
+#: The shortcuts (O(n^2) in the path's length n) go over the shortest few
+#: distinct round bests, not all of them: on 1024 x 1024 maps they were
+#: two thirds of a run, and a longer round best seldom shortens below a shorter one.
+SHORTCUT_CANDIDATES = 3
 
 
 def octile_to(grid_shape: tuple[int, int], goal: Cell, cells: np.ndarray | None = None) -> np.ndarray:
@@ -189,9 +193,15 @@ class Memory:
     @classmethod
     def fresh(cls, grid: GridMap, goal: Cell) -> Memory:
         n = grid.rows * grid.cols
-        return cls(cell_learned=np.zeros(n), state_to_go=np.zeros(n * 9), dead=np.zeros(n * 9),
-                   mark_slack=np.zeros(n * 9), mark_value=np.zeros(n * 9), tau=np.ones(n),
-                   sensed=np.zeros(n * 8))
+        return cls(
+            cell_learned=np.zeros(n),
+            state_to_go=np.zeros(n * 9),
+            dead=np.zeros(n * 9),
+            mark_slack=np.zeros(n * 9),
+            mark_value=np.zeros(n * 9),
+            tau=np.ones(n),
+            sensed=np.zeros(n * 8),
+        )
 
     def cell_to_go(self, shape: tuple[int, int], goal: Cell) -> np.ndarray:
         """float (cells,): the colony's lower bound on the remaining length per cell."""
@@ -414,8 +424,9 @@ def _fly(
             total = 0.0
             for k in range(8):
                 if value[k] < inf:
-                    f23 = _sense(cell, k, sensed, b_free, rows, cols, offset, sector_row, sector_col, sector_dist,
-                                 sector_size, a2, a3, d0)
+                    f23 = _sense(
+                        cell, k, sensed, b_free, rows, cols, offset, sector_row, sector_col, sector_dist, sector_size, a2, a3, d0
+                    )
                     weight[k] = tau[cell + offset[k]] * math.exp((best - value[k]) * sharpness) * f23
                 else:
                     weight[k] = 0.0
@@ -630,6 +641,7 @@ def plan_bcaca(
     best_path: np.ndarray | None = None
     best_length = math.inf
     round_bests: list[np.ndarray] = []
+    lengths: dict[bytes, float] = {}
     lost_per_round: list[int] = []
     best_per_round: list[float] = []
     trapped = None
@@ -639,6 +651,7 @@ def plan_bcaca(
         if outcome.best is not None:
             round_best = (outcome.best, outcome.best_length)
             round_bests.append(outcome.best)
+            lengths[outcome.best.tobytes()] = outcome.best_length
             if outcome.best_length < best_length - 1e-12:
                 best_path, best_length = round_best
         deposits = [round_best] if round_best else []
@@ -654,6 +667,7 @@ def plan_bcaca(
     raised = np.flatnonzero(memory.cell_learned)
     learned = int(np.count_nonzero(memory.cell_learned[raised] > octile_to(grid.shape, goal, raised) + 1e-9))
     extra = {"trapped_trajectory": trapped, "learned_cells": learned}
+
     def failed() -> PlanResult:
         return PlanResult(
             planner="bcaca",
@@ -685,11 +699,8 @@ def plan_bcaca(
         # Only the ants' own paths: the best of each round, shortened (the
         # shortcuts keep the room rules themselves, shortcuts.py).
         rule_mask = b.moves.reshape(grid.rows, grid.cols, 8)
-        seen: set[bytes] = set()
-        for candidate in round_bests:
-            if candidate.tobytes() in seen:
-                continue
-            seen.add(candidate.tobytes())
+        distinct = {c.tobytes(): c for c in round_bests}
+        for candidate in sorted(distinct.values(), key=lambda c: lengths[c.tobytes()])[:SHORTCUT_CANDIDATES]:
             cells = [(int(c) // cols, int(c) % cols) for c in candidate]
             better = improve_path(grid, cells, rules, rule_mask, b.turn_ok)
             if path_length(better) < path_length(final) - 1e-9:

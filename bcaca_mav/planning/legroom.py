@@ -65,8 +65,15 @@ class LegRoom:
         owed = min(float(v) for v in [*room[1:], start_room])
         last_leg = rules.goal_room_cells + (owed if math.isfinite(owed) else 0.0)
         approach = np.array([max(1, math.ceil(last_leg / s - EPS)) for s in STEP_LENGTH], dtype=np.int64)
-        return cls(room=room, start_room=start_room, goal_room=float(rules.goal_room_cells),
-                   cap=max(finite, default=0.0), goal_ok=goal_ok, offset=lowest + 2.0, approach=approach)
+        return cls(
+            room=room,
+            start_room=start_room,
+            goal_room=float(rules.goal_room_cells),
+            cap=max(finite, default=0.0),
+            goal_ok=goal_ok,
+            offset=lowest + 2.0,
+            approach=approach,
+        )
 
     @property
     def start_slack(self) -> float:
@@ -126,6 +133,8 @@ def to_go_bound(row, col, k, slack, goal_row, goal_col, goal_room, goal_ok, appr
     goal on that line, unless it already flies that last leg with enough
     slack. Without room rules and goal headings it is the octile distance."""
     dr, dc = goal_row - row, goal_col - col
+    if goal_room <= 0.0 and approach[0] == 1 and approach[1] == 1 and goal_ok.all():
+        return octile(dr, dc)  # no room rules at the goal: the last move may come from anywhere
     if goal_ok[k]:
         # On the goal's line of heading k, n moves before it?
         n = max(abs(dr), abs(dc))
