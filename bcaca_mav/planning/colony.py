@@ -261,6 +261,7 @@ def _fly(
     goal_ok,
     dead_offset,
     approach,
+    plain_goal,
     cell_learned,
     state_to_go,
     dead,
@@ -320,6 +321,7 @@ def _fly(
             h = state % 9
             slack = slacks[a, depth]
             at_start = depth == 0
+            r0, c0 = cell // cols, cell % cols
             best = inf  # over the moves the room rules allow now
             relaxed = inf  # over the moves the turn limit allows: the estimate of the state
             k_goal = -1
@@ -343,8 +345,11 @@ def _fly(
                 known = state_to_go[nc * 9 + k]
                 if cell_learned[nc] > known:
                     known = cell_learned[nc]
-                r, c = nc // cols, nc % cols
-                free_bound = to_go_bound(r, c, k, cap, goal_row, goal_col, goal_room, goal_ok, approach, step)
+                r, c = r0 + DIR_ROW[k], c0 + DIR_COL[k]
+                if plain_goal:
+                    free_bound = octile(r - goal_row, c - goal_col)
+                else:
+                    free_bound = to_go_bound(r, c, k, cap, goal_row, goal_col, goal_room, goal_ok, approach, step)
                 u = step[k] + max(known, free_bound)
                 if u < relaxed:
                     relaxed = u
@@ -383,7 +388,7 @@ def _fly(
                         if nc == goal_cell:
                             v = 0.0
                         else:
-                            v = octile(nc // cols - goal_row, nc % cols - goal_col)
+                            v = octile(r0 + DIR_ROW[k] - goal_row, c0 + DIR_COL[k] - goal_col)
                             if cell_learned[nc] > v:
                                 v = cell_learned[nc]
                         if step[k] + v < cell_bound:
@@ -424,9 +429,24 @@ def _fly(
             total = 0.0
             for k in range(8):
                 if value[k] < inf:
-                    f23 = _sense(
-                        cell, k, sensed, b_free, rows, cols, offset, sector_row, sector_col, sector_dist, sector_size, a2, a3, d0
-                    )
+                    f23 = sensed[cell * 8 + k]
+                    if f23 == 0.0:
+                        f23 = _sense(
+                            cell,
+                            k,
+                            sensed,
+                            b_free,
+                            rows,
+                            cols,
+                            offset,
+                            sector_row,
+                            sector_col,
+                            sector_dist,
+                            sector_size,
+                            a2,
+                            a3,
+                            d0,
+                        )
                     weight[k] = tau[cell + offset[k]] * math.exp((best - value[k]) * sharpness) * f23
                 else:
                     weight[k] = 0.0
@@ -534,6 +554,7 @@ def fly_round(
         legs.goal_ok,
         legs.offset,
         legs.approach,
+        legs.plain_goal,
         memory.cell_learned,
         memory.state_to_go,
         memory.dead,

@@ -76,6 +76,11 @@ class LegRoom:
         )
 
     @property
+    def plain_goal(self) -> bool:
+        """No room or heading rule at the goal: the bound to go is the octile distance."""
+        return self.goal_room <= 0.0 and bool(self.goal_ok.all()) and bool((self.approach == 1).all())
+
+    @property
     def start_slack(self) -> float:
         """The slack at the start cell, for the dominance comparisons: a walk back
         at the start is no worse off than at any slack at or below this one."""
@@ -133,8 +138,6 @@ def to_go_bound(row, col, k, slack, goal_row, goal_col, goal_room, goal_ok, appr
     goal on that line, unless it already flies that last leg with enough
     slack. Without room rules and goal headings it is the octile distance."""
     dr, dc = goal_row - row, goal_col - col
-    if goal_room <= 0.0 and approach[0] == 1 and approach[1] == 1 and goal_ok.all():
-        return octile(dr, dc)  # no room rules at the goal: the last move may come from anywhere
     if goal_ok[k]:
         # On the goal's line of heading k, n moves before it?
         n = max(abs(dr), abs(dc))
