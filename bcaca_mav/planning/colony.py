@@ -179,7 +179,8 @@ class Memory:
     mark_value (learned where the room rules forbid the best move); tau: float
     (cells,), the pheromone; sensed: float (cells * 8,), the obstacle term
     f2^a2 f3^a3 of move k from the cell once an ant sensed it (0: not yet; it
-    is always > 0).
+    is always > 0); start_dead: bool (1,), an ant on the start found no live
+    move (with the start's own rules: a proof that there is no path).
     """
 
     cell_learned: np.ndarray
@@ -189,6 +190,7 @@ class Memory:
     mark_value: np.ndarray
     tau: np.ndarray
     sensed: np.ndarray
+    start_dead: np.ndarray
 
     @classmethod
     def fresh(cls, grid: GridMap, goal: Cell) -> Memory:
@@ -201,6 +203,7 @@ class Memory:
             mark_value=np.zeros(n * 9),
             tau=np.ones(n),
             sensed=np.zeros(n * 8),
+            start_dead=np.zeros(1, dtype=np.bool_),
         )
 
     def cell_to_go(self, shape: tuple[int, int], goal: Cell) -> np.ndarray:
@@ -269,6 +272,7 @@ def _fly(
     mark_value,
     tau,
     sensed,
+    start_dead,
     rng,
     ants,
     start_state,
@@ -416,8 +420,12 @@ def _fly(
                     mark = slack + dead_offset
                     if mark > dead[state]:
                         dead[state] = mark
-                    if slack >= cap - 1e-12:
+                    if slack >= cap - 1e-12 and (at_start or state != start_state):
                         state_to_go[state] = inf
+                    if at_start:
+                        # Only the start itself proves no path: a vehicle back
+                        # over its start later is on a leg, and may not turn there.
+                        start_dead[0] = True
                 if backtrack and depth > 0:
                     # Turn back along the own track; the dead branch leaves the path.
                     depth -= 1
@@ -562,6 +570,7 @@ def fly_round(
         memory.mark_value,
         memory.tau,
         memory.sensed,
+        memory.start_dead,
         rng,
         m,
         b.start_state,
@@ -609,8 +618,7 @@ def update_pheromone(tau: np.ndarray, params: ColonyParams, paths: list[tuple[np
 
 def start_is_dead(b: Board, memory: Memory) -> bool:
     """Whether the ants have proven the start a dead end (at its own slack)."""
-    s = b.start_state
-    return not math.isfinite(memory.state_to_go[s]) or memory.dead[s] >= b.legs.start_slack + b.legs.offset - 1e-12
+    return bool(memory.start_dead[0]) or not math.isfinite(memory.state_to_go[b.start_state])
 
 
 def _check(params: ColonyParams) -> None:
