@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 import re
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import pytest
@@ -226,10 +226,10 @@ class Gcs:
     def upload(self, items: list[MissionItem], *, ack_mid_upload: bool = False, resend_count: bool = False):
         self.send(M.MAVLink_mission_count_message(1, 1, len(items), 0))
         if resend_count:  # the first request is taken as lost: COUNT again, before any item
-            assert self.recv("MISSION_REQUEST_INT", seq=0) is not None
+            assert self.recv(AP_REQUEST, seq=0) is not None
             self.send(M.MAVLink_mission_count_message(1, 1, len(items), 0))
         for _ in range(4 * len(items)):
-            msg = self.recv(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"])
+            msg = self.recv([AP_REQUEST, "MISSION_ACK"])
             assert msg is not None, "the vehicle went quiet"
             if msg.get_type() == "MISSION_ACK":
                 return msg
@@ -247,10 +247,23 @@ class Gcs:
         self.conn.close()
 
 
+# ArduPilot SITL asks for upload items with the legacy MISSION_REQUEST (and takes
+# MISSION_ITEM_INT in reply), and AP_Mission keeps a waypoint's *_INT frame as the plain
+# one: a GLOBAL_RELATIVE_ALT_INT (6) item reads back as GLOBAL_RELATIVE_ALT (3).
+AP_REQUEST = "MISSION_REQUEST"
+
+
+def _stored(items: list[MissionItem]) -> list[MissionItem]:
+    """Items as ArduPilot holds them: the frames AP_Mission keeps."""
+    plain = {M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_INT: M.MAV_FRAME_GLOBAL}
+    return [replace(it, frame=plain.get(it.frame, it.frame)) for it in items]
+
+
 def _upload_count_resent(sim, gcs: Gcs) -> None:
+    # SITL: a second MISSION_COUNT from the same station restarts the upload; it asks for seq 0 again.
     ack = gcs.upload(NEW, resend_count=True)
     assert ack.type == M.MAV_MISSION_ACCEPTED
-    assert _plan(sim)[1:] == NEW[1:]
+    assert _plan(sim)[1:] == _stored(NEW)[1:]
 
 
 def _request_list_resent(sim, gcs: Gcs) -> None:
@@ -265,9 +278,10 @@ def _request_list_resent(sim, gcs: Gcs) -> None:
 
 
 def _ack_accepted_mid_upload(sim, gcs: Gcs) -> None:
-    ack = gcs.upload(NEW, ack_mid_upload=True)  # an ACCEPTED from the GCS is no cancel
+    # SITL: an ACCEPTED from the uploading station mid-upload changes nothing; it goes on asking.
+    ack = gcs.upload(NEW, ack_mid_upload=True)
     assert ack.type == M.MAV_MISSION_ACCEPTED
-    assert _plan(sim)[1:] == NEW[1:]
+    assert _plan(sim)[1:] == _stored(NEW)[1:]
 
 
 def _unexpected_when_idle(sim, gcs: Gcs) -> None:
@@ -282,28 +296,73 @@ def _unexpected_when_idle(sim, gcs: Gcs) -> None:
 
 
 def _bridge_is_denied_while_another_gcs_uploads(sim, gcs: Gcs) -> None:
+    # SITL: while one station uploads, another gets DENIED to MISSION_REQUEST_LIST and to
+    # MISSION_COUNT alike, and the first is undisturbed.
     gcs.send(M.MAVLink_mission_count_message(1, 1, len(NEW), 0))
-    assert gcs.recv("MISSION_REQUEST_INT", seq=0) is not None
+    assert gcs.recv(AP_REQUEST, seq=0) is not None
     with Bridge.connect(sim.connect_url, timeout_s=3.0, source_system=250, **OPTIONS) as bridge:
         with pytest.raises(MissionTransferError) as err:
             bridge.upload_items(MissionType.MISSION, OLD)
     assert err.value.result is MissionResult.DENIED and "busy" in str(err.value)
-    for seq, it in enumerate(NEW):  # the first station is undisturbed
-        gcs.send(gcs.item(seq, it))
-    assert gcs.recv("MISSION_ACK").type == M.MAV_MISSION_ACCEPTED
-    assert _plan(sim)[1:] == NEW[1:]
+    # It could read nothing, before or after: it says so, and claims nothing about the plan.
+    assert "unknown" in str(err.value)
+    gcs.drain()  # its re-requests of seq 0 meanwhile (every 1 s)
+    reply = M.MAVLink_mission_request_message(255, 190, 0, 0)
+    while reply.get_type() == AP_REQUEST or reply.type == M.MAV_MISSION_INVALID_SEQUENCE:  # NACK of a stale request's item
+        if reply.get_type() == AP_REQUEST:
+            gcs.send(gcs.item(reply.seq, NEW[reply.seq]))
+        reply = gcs.recv([AP_REQUEST, "MISSION_ACK"])
+        assert reply is not None, "the vehicle went quiet"
+    assert reply.type == M.MAV_MISSION_ACCEPTED
+    assert _plan(sim)[1:] == _stored(NEW)[1:]
 
 
 def _reboot_mid_upload(sim, gcs: Gcs) -> None:
+    # SITL (MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN after items 0 and 1 of 5 over a 3-item mission):
+    # the items written before the reboot stay, the count stays the old one, and a stray
+    # item afterwards gets MISSION_ACK ERROR: no upload survives a reboot.
     gcs.send(M.MAVLink_mission_count_message(1, 1, len(NEW), 0))
-    gcs.recv("MISSION_REQUEST_INT", seq=0)
-    sim.reboot(downtime_s=3.0)  # heartbeats stop, the transfer is lost, stored plans survive
+    for seq in (0, 1):
+        assert gcs.recv(AP_REQUEST, seq=seq) is not None
+        gcs.send(gcs.item(seq, NEW[seq]))
+    assert gcs.recv(AP_REQUEST, seq=2) is not None  # item 1 is written
+    sim.reboot(downtime_s=REBOOT_S)  # heartbeats stop, the transfer is lost, stored plans survive
     gcs.drain()  # what the vehicle sent before it went down
-    assert gcs.recv("HEARTBEAT", timeout_s=1.0) is None  # silent for a third of its downtime, however late we look
+    assert gcs.recv("HEARTBEAT", timeout_s=REBOOT_S / 3) is None  # silent for a third of its downtime, however late we look
     assert gcs.recv("HEARTBEAT", timeout_s=10.0) is not None
-    gcs.send(gcs.item(0, NEW[0]))
-    assert gcs.recv("MISSION_REQUEST_INT", timeout_s=0.5) is None  # no upload survives a reboot
-    assert _plan(sim)[1:] == OLD[1:]
+    gcs.send(gcs.item(2, NEW[2]))
+    ack = gcs.recv([AP_REQUEST, "MISSION_ACK"], timeout_s=1.0)
+    assert ack is not None and ack.get_type() == "MISSION_ACK" and ack.type == M.MAV_MISSION_ERROR, ack
+    assert _plan(sim)[1:] == [_stored(NEW)[1], _stored(OLD)[2]]  # a mix nobody planned
+
+
+def _bridge_reports_and_restores_after_a_reboot_mid_upload(sim, gcs: Gcs) -> None:
+    """The bridge's side of the same reboot: it must not leave that mix unsaid."""
+    gcs.close()
+    with Bridge.connect(sim.connect_url, timeout_s=3.0, **OPTIONS) as bridge:
+        send_all = bridge._send_all
+
+        def reboot_before_item_2(msgs) -> None:
+            if any(m.get_type() == "MISSION_ITEM_INT" and m.seq == 2 for m in msgs) and not rebooted:
+                deadline = time.monotonic() + 5.0
+                while _plan(sim)[1:2] != _stored(NEW)[1:2]:  # item 1 written through
+                    assert time.monotonic() < deadline, "item 1 never reached the vehicle"
+                    time.sleep(0.01)
+                sim.reboot(downtime_s=REBOOT_S)
+                rebooted.append(True)
+            send_all(msgs)
+
+        rebooted: list[bool] = []
+        bridge._send_all = reboot_before_item_2
+        with pytest.raises(MissionTransferError) as err:
+            bridge.upload_items(MissionType.MISSION, NEW)
+    assert rebooted
+    message = str(err.value)
+    assert "mixed mission" in message and "restored the previous one" in message, message
+    assert _plan(sim)[1:] == _stored(OLD)[1:]
+
+
+REBOOT_S = 1.0
 
 
 def _plan(sim) -> list[MissionItem]:
@@ -366,8 +425,10 @@ VEHICLE = [
                 covered_by=f"{_MISSIONS}::test_station_cancels_with_an_error_ack"),
     VehicleCase("unexpected-ack-item-request", "MockLink sendUnexpected*: while idle, nothing changes",
                 run=_unexpected_when_idle),
-    VehicleCase("vehicle-reboots-mid-upload", "issue: vehicle reboot (heartbeat stops) mid-transfer",
+    VehicleCase("vehicle-reboots-mid-upload", "issue: vehicle reboot (heartbeat stops) mid-transfer; SITL reboot",
                 run=_reboot_mid_upload),
+    VehicleCase("bridge-sees-reboot-mid-upload", "the bridge's side of vehicle-reboots-mid-upload",
+                run=_bridge_reports_and_restores_after_a_reboot_mid_upload),
 ]
 
 
@@ -380,17 +441,7 @@ def _proven_in(node: str) -> bool:
     return not param or f'"{param.rstrip("]")}"' in text
 
 
-# Rows written for the simulator's ArduPilot flavour before it followed ArduCopter
-# SITL (MISSION_REQUEST, not _INT, during uploads; frames stored as AP_Mission does).
-# Known to fail until they are rewritten to SITL's behaviour; strict, so a row that
-# passes again is noticed.
-_STALE_ROWS = {"bridge-denied-as-second-gcs", "count-first-response-lost", "gcs-ack-before-all-items",
-               "vehicle-reboots-mid-upload"}
-_STALE = pytest.mark.xfail(strict=True, reason="row predates the ArduPilot flavour's SITL behaviour")
-
-
-@pytest.mark.parametrize("case", [pytest.param(c, id=c.id, marks=[*c.marks, *([_STALE] if c.id in _STALE_ROWS else [])])
-                                  for c in VEHICLE])
+@pytest.mark.parametrize("case", [pytest.param(c, id=c.id, marks=c.marks) for c in VEHICLE])
 def test_vehicle_side(case: VehicleCase) -> None:
     if case.covered_by:
         assert _proven_in(case.covered_by), f"{case.covered_by} no longer exists: prove {case.id} again"

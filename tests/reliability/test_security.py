@@ -17,11 +17,10 @@ import time
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from bcaca_mav.errors import ConfigError, LinkError, MissionTransferError
+from bcaca_mav.errors import ConfigError, LinkError
 from bcaca_mav.link import bridge as bridge_module
 from bcaca_mav.link.bridge import Bridge, parse_link_url
 from bcaca_mav.link.connection import local_address_for, open_connection
-from bcaca_mav.link.results import MissionResult
 from bcaca_mav.mission.items import MissionItem, MissionType
 from sim import Simulator, SimulatorConfig
 
@@ -209,25 +208,36 @@ def test_injected_unsigned_wrongly_signed_and_replayed_vehicle_frames_are_ignore
         assert counters.refused == 0
 
 
-@pytest.mark.parametrize("signed", [True, pytest.param(False, marks=pytest.mark.xfail(
-    strict=True, reason="the control's injected ACK no longer ends the upload on the ArduPilot flavour; "
-    "to be rewritten to its write-through upload"))], ids=["signed", "unsigned-control"])
-def test_a_signed_bridge_never_acts_on_an_unsigned_mission_ack(signed):
+@pytest.mark.parametrize("signed", [True, False], ids=["signed", "unsigned-control"])
+def test_a_signed_bridge_never_acts_on_an_unsigned_mission_ack(signed, monkeypatch):
+    """A forged MISSION_ACK ERROR waits on the bridge's socket as the upload starts (after
+    the read-back that precedes it). ArduPilot answers ERROR to a stray item, so an
+    unsigned bridge takes the forged one for the end of its upload and starts again;
+    a signed one never sees it: one upload, one refusal counted."""
     sim, bridge = _session(signed)
+    starts = []
+    make_uploader = bridge._uploader
+
+    def forged_nack_then_upload(mission_type, items):
+        if not starts:
+            nack = M.MAVLink_mission_ack_message(255, 190, M.MAV_MISSION_ERROR, MissionType.RALLY)
+            _inject(bridge, bytes(nack.pack(_forger(None))))  # read before the vehicle's first request
+        starts.append(mission_type)
+        return make_uploader(mission_type, items)
+
+    monkeypatch.setattr(bridge, "_uploader", forged_nack_then_upload)
     try:
-        nack = M.MAVLink_mission_ack_message(255, 190, M.MAV_MISSION_ERROR, MissionType.RALLY)
-        _inject(bridge, bytes(nack.pack(_forger(None))))  # read before the vehicle's first request
-        if signed:
-            bridge.upload_items(MissionType.RALLY, RALLY)
-            assert len(sim.vehicle().mission(MissionType.RALLY)) == 1
-            assert bridge.signing_counters.unsigned == 1
-        else:
-            with pytest.raises(MissionTransferError) as info:
-                bridge.upload_items(MissionType.RALLY, RALLY)
-            assert info.value.result is MissionResult.ERROR
+        bridge.upload_items(MissionType.RALLY, RALLY)
+        held = sim.vehicle().mission(MissionType.RALLY)
+        counters = bridge.signing_counters
     finally:
         bridge.close()
         sim.stop()
+    assert len(held) == 1
+    if signed:
+        assert len(starts) == 1 and counters.unsigned == 1
+    else:  # the injection is real: the forged ACK ended the first attempt
+        assert len(starts) == 2
 
 
 @pytest.mark.parametrize("signed", [True, False], ids=["signed", "unsigned-control"])
