@@ -645,6 +645,7 @@ class MissionDownloader(_Transfer):
         self.opaque_id = 0
         self._items: list[MissionItem] = []
         self._asked_at = -math.inf
+        self._error_seqs: set[int] = set()  # items an ERROR has answered once
         self._handlers = {
             "MISSION_COUNT": self._on_count,
             "MISSION_ITEM_INT": self._on_item,
@@ -722,6 +723,13 @@ class MissionDownloader(_Transfer):
             # ArduPilot answers MISSION_REQUEST_LIST with a count or DENIED only; an ERROR
             # now is its answer to a duplicated item of the upload just finished (SITL soak).
             return []
+        if result is MissionResult.ERROR and self.state is State.RECEIVING and self._seq not in self._error_seqs:
+            # That stale ERROR can also arrive after the count, as on a lossy link in
+            # the soak; ArduPilot's own ERROR for an item it cannot read (get_item) comes
+            # again when asked again, so the item is asked for once more before failing.
+            self._error_seqs.add(self._seq)
+            log.debug("%s: ERROR while asking for item %s; asking again", self._what, self._seq)
+            return self._request(self._seq, now)
         return self._fail(
             result,
             f"{self._what} failed{self._where()}: the vehicle answered {result.name} ({result.describe()})",

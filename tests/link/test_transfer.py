@@ -833,5 +833,19 @@ def test_download_takes_an_error_before_the_count_for_a_stale_one():
     down.start(0.0)
     assert down.receive(ack(mavlink.MAV_MISSION_ERROR), 0.01) == [] and not down.finished
     down.receive(count(1), 0.02)
-    down.receive(ack(mavlink.MAV_MISSION_ERROR), 0.03)  # asking for items, an ERROR is the vehicle's answer
+    down.receive(ack(mavlink.MAV_MISSION_ERROR), 0.03)
+    down.receive(ack(mavlink.MAV_MISSION_ERROR), 0.04)  # asked again, the same answer: the vehicle's
     assert failed(down).result is MissionResult.ERROR
+
+
+def test_download_asks_again_after_one_error_for_an_item():
+    """The stale ERROR can also arrive once the count is in (soak, 20 % loss): the
+    read-back failed although the vehicle held the new plan. One ERROR asks again."""
+    down = downloader()
+    down.start(0.0)
+    down.receive(count(2), 0.01)
+    assert only(down.receive(ack(mavlink.MAV_MISSION_ERROR), 0.02)).seq == 0 and not down.finished
+    assert only(down.receive(item(0), 0.03)).seq == 1
+    assert only(down.receive(ack(mavlink.MAV_MISSION_ERROR), 0.04)).seq == 1  # each item has its one
+    down.receive(item(1), 0.05)
+    assert down.state is State.DONE and down.items == mission(2)
