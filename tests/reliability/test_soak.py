@@ -29,8 +29,10 @@ soak = _load_soak()
 
 
 def test_reduced_soak_is_never_corrupt_and_verified_up_to_20_percent() -> None:
-    results = soak.soak(uploads=16, rates=[0.0, 0.1, 0.2, 0.3], seed=11,
-                        options=soak.SoakOptions(max_items=20), vehicle=soak.simulator_thread)
+    # Each rate in two parts side by side, each part with its own simulator process and relay
+    # (bench/soak.py --jobs 8 --split 2): the uploads mostly wait on the spec's timeouts, so
+    # they overlap well even on two cores.
+    results = soak.soak_parallel(16, [0.0, 0.1, 0.2, 0.3], seed=11, options=soak.SoakOptions(max_items=20), jobs=8, split=2)
     table = soak.table(results)
     for r in results:
         bad = r.count(soak.CORRUPT) + r.count(soak.SILENT)
