@@ -69,7 +69,9 @@ _CORPUS = [to_msg(it) for it in square_mission(3)] + [
 
 
 def core() -> SimulatorCore:
-    return SimulatorCore(SimulatorConfig(listen="udpin:127.0.0.1:0", speedup=50))
+    # Real time: the messages are what is fuzzed, and the final tick lets every transfer time out
+    # (wall time); at a speed-up each tick also flew hundreds of physics steps of an idle vehicle.
+    return SimulatorCore(SimulatorConfig(listen="udpin:127.0.0.1:0"))
 
 
 def pack(msg: Any, sysid: int = 255) -> bytes:
