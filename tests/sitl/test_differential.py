@@ -132,7 +132,10 @@ class Peer:
         return out
 
     def drain(self) -> None:
-        self.collect(0.05)
+        """Read away what has arrived so far (without waiting: a 50 ms window here cost 0.1 s
+        a transfer pair, most of the storage table's time)."""
+        while self.conn.recv_match(blocking=False) is not None:
+            pass
 
     def exchange(self, msg: Any, window_s: float = 0.3, keep: Iterable[str] | None = None) -> list[Any]:
         """Send one message and return the replies within the window (noise dropped)."""
