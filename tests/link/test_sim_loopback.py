@@ -43,7 +43,9 @@ def ardupilot_mission(n: int) -> Mission:
 
 @pytest.fixture(params=["ardupilot", "px4"])
 def vehicle(request):
-    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", sysid=1, firmware=request.param, home=HOME, seed=1)
+    # Speed-up 10: the transfers run on wall time alike, and ArduPilot's boot (NO_SPACE, then the
+    # bridge's wait for 5 s of the vehicle's clock) passes in half a second instead of five.
+    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", sysid=1, firmware=request.param, home=HOME, seed=1, speedup=10)
     with sim.Simulator(cfg) as s:
         yield s, request.param
 
@@ -136,7 +138,7 @@ def test_fly_the_mission_and_monitor_it(firmware):
 
 
 def test_target_system_picks_one_vehicle_of_several_on_the_link():
-    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=HOME, vehicles=3)
+    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=HOME, vehicles=3, speedup=10)
     with sim.Simulator(cfg) as s:
         with Bridge.connect(s.connect_url, timeout_s=10, target_system=2, target_component=1) as b:
             assert (b.target_system, b.target_component) == (2, 1)
