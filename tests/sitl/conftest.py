@@ -32,7 +32,7 @@ START_SH = ARDUPILOT_DIR / "start.sh"
 # its instances from a range of its own (pytest-xdist workers too), or from
 # $BCACA_SITL_FIRST_INSTANCE when several suites run on one machine.
 _worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0").lstrip("gw") or "0"
-_instances = itertools.count(int(os.environ.get("BCACA_SITL_FIRST_INSTANCE", 10 + 20 * int(_worker))))
+_FIRST_INSTANCE = int(os.environ.get("BCACA_SITL_FIRST_INSTANCE", 10 + 20 * int(_worker)))
 
 
 def pytest_collection_modifyitems(config, items):
@@ -98,8 +98,10 @@ def _port_free(port: int) -> bool:
 
 
 def start_sitl(tmp_path: Path, *, speedup: float = 10, extra_args: tuple[str, ...] = ()) -> SitlInstance:
-    """Start one SITL on a free instance number and return once SERIAL0 listens."""
-    for instance in _instances:
+    """Start one SITL on the lowest free instance number from the first one and return once
+    SERIAL0 listens (numbers of stopped instances are used again, so that a session's dozen
+    SITLs stay within a few numbers of its range)."""
+    for instance in itertools.count(_FIRST_INSTANCE):
         base = 5760 + 10 * instance
         if all(_port_free(p) for p in (base, base + 2, base + 3)):
             break
