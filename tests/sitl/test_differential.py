@@ -526,24 +526,32 @@ def test_fence_and_rally(vehicles):
 # ---------------------------------------------------------------------- streams and commands
 
 
+# SITL sends HOME_POSITION once, when home gets set (some 2 s of wall time after boot at
+# SPEEDUP 10): not a stream, and whether it falls in a window depends on when the test runs.
+STREAMED = SIMULATED - {"HOME_POSITION"}
+
+
 def test_streams_only_when_asked(vehicles):
     def script(peer: Peer) -> Any:
         out = []
-        fresh = {m.get_type() for m in peer.collect(1.0)} & SIMULATED
+        fresh = {m.get_type() for m in peer.collect(1.0)} & STREAMED
         out.append(sorted(fresh))
         peer.send(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_POSITION, 2, 1))
-        out.append(sorted({m.get_type() for m in peer.collect(1.0)} & SIMULATED))
+        out.append(sorted({m.get_type() for m in peer.collect(1.0)} & STREAMED))
         peer.send(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_ALL, 0, 0))
         peer.collect(0.5)
-        out.append(sorted({m.get_type() for m in peer.collect(0.5)} & SIMULATED))
+        out.append(sorted({m.get_type() for m in peer.collect(0.5)} & STREAMED))
         for stream_id in (M.MAV_DATA_STREAM_EXTENDED_STATUS, M.MAV_DATA_STREAM_EXTRA1, M.MAV_DATA_STREAM_EXTRA2):
             peer.send(M.MAVLink_request_data_stream_message(1, 1, stream_id, 2, 1))
-            out.append(sorted({m.get_type() for m in peer.collect(1.0)} & SIMULATED))
+            out.append(sorted({m.get_type() for m in peer.collect(1.0)} & STREAMED))
             peer.send(M.MAVLink_request_data_stream_message(1, 1, stream_id, 0, 0))
             peer.collect(0.5)
         mid = M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
         out.append(replies(peer.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, mid, 1e6, window_s=1.0), None))
-        out.append(replies(peer.command(M.MAV_CMD_GET_MESSAGE_INTERVAL, mid), None))
+        # Its own answers only: EXTENDED_SYS_STATE streams at 1 Hz of vehicle time now, so whether
+        # one falls in the window depends on how well SITL keeps up (under load it did not).
+        answer = {"MESSAGE_INTERVAL", "COMMAND_ACK"}
+        out.append([r for r in replies(peer.command(M.MAV_CMD_GET_MESSAGE_INTERVAL, mid), None) if r[0] in answer])
         out.append(
             replies(
                 peer.exchange(
