@@ -1,30 +1,32 @@
 """The exact reference: shortest path under the move rules.
 
-A* over (cell, heading) states, where a state's heading is that of the move
-that entered it, so the turn limit is a property of edges. Without a turn
-limit the heading carries no information and the search runs over cells
-alone. The octile distance is the heuristic: admissible and consistent for
-8-connected moves costing 1 and sqrt(2), whatever the turn limit.
+A* over (cell, heading, leg class) states, where a state's heading is that
+of the move that entered it, so the turn limit is a property of edges, and
+its leg class says which turns the current straight leg already has room for
+(see ``state_tables``). Without a turn limit or room rules the heading
+carries no information and the search runs over cells alone. The octile
+distance is the heuristic: admissible and consistent for 8-connected moves
+costing 1 and sqrt(2), whatever the rules. The search itself is compiled
+(planning/exact_kernel.py); this module turns the rules into its tables.
 
 `cost_to_go` computes the same costs backwards from the goal for every state
-(a bucketed Dijkstra in numpy); colony planners use it to know, before any
-ant walks, which states cannot reach the goal.
+(a bucketed Dijkstra); colony planners use it to know, before any ant walks,
+which states cannot reach the goal.
 """
 
 from __future__ import annotations
 
 import functools
-import heapq
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from bcaca_mav.errors import NoPathError
 from bcaca_mav.grid import Cell, GridMap
+from bcaca_mav.planning.exact_kernel import astar, backward_costs, cell_costs
 from bcaca_mav.planning.moves import (
-    DIR_COL,
-    DIR_ROW,
     DIRECTIONS,
     NO_HEADING,
     STEP_LENGTH,
@@ -33,6 +35,7 @@ from bcaca_mav.planning.moves import (
     check_endpoints,
     move_mask,
     path_turns,
+    turn_steps,
 )
 from bcaca_mav.planning.result import PlanResult
 
@@ -44,90 +47,161 @@ def octile(a: Cell, b: Cell) -> float:
     return max(dr, dc) + (SQRT2 - 1.0) * min(dr, dc)
 
 
-@functools.lru_cache(maxsize=16)
-def _moves_by_cell(grid: GridMap, corner_cutting: bool, clearance_cells: float = 0.0) -> list[list[tuple[int, int, float]]]:
-    """Per cell id (row * cols + col): its possible moves as (k, next cell id,
-    length). Built once per map and rule set: repeated queries on one map
-    (a benchmark, a mission planned again) skip it."""
-    rules = MoveRules(corner_cutting=corner_cutting, clearance_cells=clearance_cells)
-    return _move_lists(move_mask(grid, rules), grid.cols)
+def _pack(mask: np.ndarray) -> np.ndarray:
+    """uint8 per cell (row * cols + col): bit k set when move k is allowed."""
+    # The 8 moves of a cell are 8 consecutive bools: one packed byte each.
+    return np.packbits(np.ascontiguousarray(mask, dtype=bool).reshape(-1), bitorder="little")
 
 
-def _move_lists(mask: np.ndarray, cols: int) -> list[list[tuple[int, int, float]]]:
-    offsets = [dr * cols + dc for dr, dc in DIRECTIONS]
-    steps = STEP_LENGTH.tolist()
-    flat = mask.reshape(-1, 8).tolist()
-    return [[(k, i + offsets[k], steps[k]) for k in range(8) if row[k]] for i, row in enumerate(flat)]
+@functools.lru_cache(maxsize=8)
+def _packed_moves(grid: GridMap, corner_cutting: bool, clearance_cells: float) -> np.ndarray:
+    """The map's moves, built once per map and rule set: repeated queries on
+    one map (a benchmark, a mission planned again) skip it."""
+    return _pack(move_mask(grid, MoveRules(corner_cutting=corner_cutting, clearance_cells=clearance_cells)))
 
 
-def shortest_path(grid: GridMap, start: Cell, goal: Cell, rules: MoveRules,
-                  mask: np.ndarray | None = None) -> tuple[list[Cell], float]:
+@dataclass(frozen=True, eq=False)
+class StateTables:
+    """What a move does to the search state beside the cell (see exact_kernel).
+
+    n_head: 1 when the heading carries no information (no turn limit, no legs,
+    any goal heading), else 9 (NO_HEADING before the first move). n_class: leg
+    classes per heading. trans[head * n_class + cls, k]: the class after move k,
+    -1 when the rules forbid it. next_head[k]: the head after move k.
+    goal_ok[head * n_class + cls]: the goal may be reached in that state."""
+
+    n_head: int
+    n_class: int
+    trans: np.ndarray
+    next_head: np.ndarray
+    goal_ok: np.ndarray
+    start_head: int
+    start_class: int
+
+
+def _first_step_at(need: float, step: float) -> int:
+    """The fewest straight steps of ``step`` cells whose length holds ``need``
+    (-1: never), with the tolerance the leg check uses."""
+    if not math.isfinite(need):
+        return -1
+    n = max(0, int(math.floor((need - 1e-9) / step)) - 1)
+    while n * step < need - 1e-9:
+        n += 1
+    return n
+
+
+@functools.lru_cache(maxsize=64)
+def state_tables(rules: MoveRules) -> StateTables:
+    """The state tables of the rules.
+
+    Under room rules a state is (cell, heading, previous turn p, straight steps
+    n on the current leg). What decides its future is only, for each turn the
+    limit allows and for the goal, how many more straight steps the leg needs
+    before that turn (or arrival) is allowed: the previous turn's room and this
+    one's, or the start's. States with the same such counts are merged into one
+    leg class; past the longest need every count is 0 and the steps stop
+    counting. Class 0 is the start (no step yet), where a vehicle without a
+    takeoff run may turn on the spot."""
+    table = allowed_turns(rules)
+    turn_limited = rules.max_turn_steps < 4
+    if not rules.needs_room and rules.goal_headings is None:
+        if not turn_limited:
+            return StateTables(
+                1, 1, np.zeros((1, 8), dtype=np.int64), np.zeros(8, dtype=np.int64), np.ones(1, dtype=np.bool_), 0, 0
+            )
+        return StateTables(
+            9,
+            1,
+            np.where(table, 0, -1).astype(np.int64),
+            np.arange(8, dtype=np.int64),
+            np.ones(9, dtype=np.bool_),
+            NO_HEADING if rules.start_heading is None else rules.start_heading,
+            0,
+        )
+    limit = rules.max_turn_steps
+    prev_need = {p: rules.room(p) for p in range(1, limit + 1)}
+    prev_need[_START] = rules.start_room_cells
+    event_room = [rules.room(s) for s in range(1, limit + 1)] + [rules.goal_room_cells]  # turns 1..limit, the goal
+    class_of: list[dict[tuple[int, int], int]] = []  # per heading: (p, n) -> class
+    vectors: list[list[tuple[int, ...]]] = []  # per heading: class -> steps still needed per event
+    last_n: list[int] = []
+    for h in range(8):
+        step = float(STEP_LENGTH[h])
+        firsts = {p: [_first_step_at(need + room, step) for room in event_room] for p, need in prev_need.items()}
+        top = max([1] + [n for f in firsts.values() for n in f])
+        ids: dict[tuple[int, ...], int] = {}
+        here: dict[tuple[int, int], int] = {}
+        for p, f in firsts.items():
+            for n in range(1, top + 1):
+                vec = tuple(-1 if t < 0 else max(0, t - n) for t in f)
+                here[(p, n)] = ids.setdefault(vec, len(ids) + 1)
+        class_of.append(here)
+        vectors.append([()] + list(ids))
+        last_n.append(top)
+    n_class = 1 + max(len(v) - 1 for v in vectors)
+    trans = np.full((9 * n_class, 8), -1, dtype=np.int64)
+    goal_ok = np.zeros(9 * n_class, dtype=np.bool_)
+    for k in range(8):
+        trans[NO_HEADING * n_class, k] = class_of[k][(_START, 1)]
+    for h in range(8):
+        for k in range(8):
+            if not table[h, k]:
+                continue
+            if k == h:
+                trans[h * n_class, k] = class_of[h][(_START, 1)]
+            elif rules.start_room_cells <= 0:
+                trans[h * n_class, k] = class_of[k][(_START, 1)]
+        seen = set()
+        for (p, n), cls in class_of[h].items():
+            if cls in seen:
+                continue
+            seen.add(cls)
+            vec = vectors[h][cls]
+            row = h * n_class + cls
+            goal_ok[row] = vec[-1] == 0 and (rules.goal_headings is None or h in rules.goal_headings)
+            for k in range(8):
+                if not table[h, k]:
+                    continue
+                if k == h:
+                    trans[row, k] = class_of[h][(p, min(n + 1, last_n[h]))]
+                elif vec[turn_steps(h, k) - 1] == 0:
+                    trans[row, k] = class_of[k][(turn_steps(h, k), 1)]
+    return StateTables(
+        9,
+        n_class,
+        trans,
+        np.arange(8, dtype=np.int64),
+        goal_ok,
+        NO_HEADING if rules.start_heading is None else rules.start_heading,
+        0,
+    )
+
+
+def shortest_path(
+    grid: GridMap, start: Cell, goal: Cell, rules: MoveRules, mask: np.ndarray | None = None
+) -> tuple[list[Cell], float]:
     """The shortest path and its length in cells. Raises NoPathError.
     ``mask`` (rows, cols, 8) may restrict the moves further (e.g. to a corridor)."""
     check_endpoints(grid, start, goal)
+    if tuple(start) == tuple(goal):
+        return [tuple(start)], 0.0
     cols = grid.cols
-    moves = _moves_by_cell(grid, rules.corner_cutting, rules.clearance_cells) if mask is None \
-        else _move_lists(mask, cols)
-    if rules.needs_room or rules.goal_headings is not None:
-        # First with the octile distance, which is cheap and enough on open maps;
-        # when that search grows past a budget, again guided by the remaining
-        # length without the room rules: a lower bound on it with them (every
-        # path they allow the plain rules allow too), consistent edge by edge and
-        # far closer, at the price of one backward search over the map.
-        found = _shortest_path_room(moves, cols, start, goal, rules, None, max_pops=20 * (grid.rows + grid.cols))
-        if found is not None:
-            return found
-        plain = MoveRules(max_turn_deg=rules.max_turn_deg, corner_cutting=rules.corner_cutting,
-                          clearance_cells=rules.clearance_cells)
-        ctg = cost_to_go(grid, goal, plain, move_mask(grid, plain) if mask is None else mask)
-        found = _shortest_path_room(moves, cols, start, goal, rules, ctg.reshape(-1, 9).tolist())
-        assert found is not None
-        return found
-    gr, gc = goal
-    goal_id = gr * cols + gc
-    turn_limited = rules.max_turn_steps < 4
-    table = allowed_turns(rules).tolist()
-    h0 = NO_HEADING if rules.start_heading is None or not turn_limited else rules.start_heading
-    k_none = NO_HEADING
-
-    # States are cell_id * 9 + heading; without a turn limit the heading is
-    # always NO_HEADING and the search is over cells.
-    start_state = (start[0] * cols + start[1]) * 9 + h0
-    best = {start_state: 0.0}
-    parent: dict[int, int] = {start_state: -1}
-    heap = [(octile(start, goal), 0.0, start_state)]
-    end_state = -1
-    push, pop = heapq.heappush, heapq.heappop
-    diag = SQRT2 - 2.0
-    while heap:
-        _, g, state = pop(heap)
-        if g > best[state]:
-            continue
-        cell, h = divmod(state, 9)
-        if cell == goal_id:
-            end_state = state
-            break
-        allowed = table[h]
-        for k, nxt_cell, step in moves[cell]:
-            if not allowed[k]:
-                continue
-            nxt = nxt_cell * 9 + (k if turn_limited else k_none)
-            ng = g + step
-            if ng < best.get(nxt, math.inf) - 1e-12:
-                best[nxt] = ng
-                parent[nxt] = state
-                r, c = divmod(nxt_cell, cols)
-                dr, dc = abs(r - gr), abs(c - gc)
-                push(heap, (ng + dr + dc + diag * (dr if dr < dc else dc), ng, nxt))
-    if end_state < 0:
+    moves = _packed_moves(grid, rules.corner_cutting, rules.clearance_cells) if mask is None else _pack(mask)
+    t = state_tables(rules)
+    goal_id = goal[0] * cols + goal[1]
+    # The heuristic: the exact length without turn limit or legs, from one
+    # backward pass over the cells. Far closer than the octile distance on a
+    # cluttered map (a tenth to a hundredth of the states touched), and it
+    # prunes every cell the goal cannot be reached from at all.
+    to_go = cell_costs(moves, grid.rows, cols, goal_id)
+    start_state = ((start[0] * cols + start[1]) * t.n_head + t.start_head) * t.n_class + t.start_class
+    states, length, _ = astar(
+        moves, grid.rows, cols, start_state, goal_id, t.n_head, t.n_class, t.trans, t.next_head, t.goal_ok, to_go
+    )
+    if states.size == 0:
         raise _no_path(start, goal, rules)
-    path: list[Cell] = []
-    s = end_state
-    while s >= 0:
-        path.append(divmod(s // 9, cols))
-        s = parent[s]
-    path.reverse()
-    return path, best[end_state]
+    rows_, cols_ = np.divmod(states // (t.n_head * t.n_class), cols)
+    return list(zip(rows_.tolist(), cols_.tolist())), float(length)
 
 
 def _no_path(start: Cell, goal: Cell, rules: MoveRules) -> NoPathError:
@@ -145,167 +219,47 @@ def _no_path(start: Cell, goal: Cell, rules: MoveRules) -> NoPathError:
 _START = 5  # "previous turn" of the first leg: the start's room applies
 
 
-def _shortest_path_room(moves: list[list[tuple[int, int, float]]], cols: int, start: Cell, goal: Cell,
-                        rules: MoveRules, to_go: list[list[float]] | None,
-                        max_pops: int | None = None) -> tuple[list[Cell], float] | None:
-    """A* over (cell, heading, previous turn, steps on the current leg).
-
-    A turn of s at the end of a leg is allowed when the leg (steps x step
-    length) holds the previous turn's room and this one's; the goal is reached
-    when the last leg holds the last turn's room and the goal's. Steps are
-    counted up to a cap beyond which every condition holds, so states past the
-    cap are equivalent and merged: the search is still exact. ``to_go`` (per
-    cell, per heading) is the heuristic, the octile distance when None; None is
-    returned when ``max_pops`` states were expanded without an answer."""
-    room = [0.0] + [rules.room(t) for t in range(1, 5)]
-    prev_need = room + [rules.start_room_cells]  # index: previous turn 0..4, or _START
-    finite = [v for v in prev_need + [rules.goal_room_cells] if math.isfinite(v)]
-    cap = int(math.ceil(2 * max(finite, default=0.0))) + 1
-    m = cap + 1
-    steps = STEP_LENGTH.tolist()
-    turn_table = allowed_turns(rules).tolist()
-    turn_size = [[min(abs(h - k) % 8, 8 - abs(h - k) % 8) for k in range(8)] for h in range(8)]
-    goal_room = rules.goal_room_cells
-    goal_headings = rules.goal_headings
-    goal_id = goal[0] * cols + goal[1]
-    h0 = NO_HEADING if rules.start_heading is None else rules.start_heading
-    start_state = (((start[0] * cols + start[1]) * 9 + h0) * 6 + _START) * m
-    if start == goal:
-        return [start], 0.0
-    best = {start_state: 0.0}
-    parent: dict[int, int] = {start_state: -1}
-    gr, gc = goal
-    h_start = octile(start, goal) if to_go is None else to_go[start[0] * cols + start[1]][h0]
-    if not math.isfinite(h_start):
-        raise _no_path(start, goal, rules)
-    heap = [(h_start, 0.0, start_state)]
-    push, pop = heapq.heappush, heapq.heappop
-    inf = math.inf
-    diag = SQRT2 - 2.0
-    end_state = -1
-    pops = 0
-    while heap:
-        _, g, state = pop(heap)
-        if g > best[state]:
-            continue
-        pops += 1
-        if max_pops is not None and pops > max_pops:
-            return None
-        rest, n = divmod(state, m)
-        rest, p = divmod(rest, 6)
-        cell, h = divmod(rest, 9)
-        leg = n * steps[h] if h < 8 else 0.0
-        if cell == goal_id and h < 8 and leg >= prev_need[p] + goal_room - 1e-9 \
-                and (goal_headings is None or h in goal_headings):
-            end_state = state
-            break
-        allowed = turn_table[h]
-        for k, nxt_cell, step in moves[cell]:
-            if not allowed[k]:
-                continue
-            if h == NO_HEADING:
-                np_, nn = _START, 1
-            elif k == h:
-                np_, nn = p, (n + 1 if n < cap else cap)
-            else:
-                s = turn_size[h][k]
-                if p == _START and n == 0:
-                    # On the spot at the start: a vehicle with no takeoff run turns there freely.
-                    if prev_need[_START] > 0:
-                        continue
-                    np_, nn = _START, 1
-                else:
-                    if leg < prev_need[p] + room[s] - 1e-9:
-                        continue
-                    np_, nn = s, 1
-            if to_go is None:
-                r, c = divmod(nxt_cell, cols)
-                dr, dc = abs(r - gr), abs(c - gc)
-                h_next = dr + dc + diag * (dr if dr < dc else dc)
-            else:
-                h_next = to_go[nxt_cell][k]
-                if h_next == inf:
-                    continue  # not even the plain rules reach the goal from there
-            nxt = ((nxt_cell * 9 + k) * 6 + np_) * m + nn
-            ng = g + step
-            if ng < best.get(nxt, inf) - 1e-12:
-                best[nxt] = ng
-                parent[nxt] = state
-                push(heap, (ng + h_next, ng, nxt))
-    if end_state < 0:
-        raise _no_path(start, goal, rules)
-    path: list[Cell] = []
-    s_ = end_state
-    while s_ >= 0:
-        path.append(divmod(s_ // (m * 6 * 9), cols))
-        s_ = parent[s_]
-    path.reverse()
-    return path, best[end_state]
-
-
-def plan_exact(grid: GridMap, start: Cell, goal: Cell, rules: MoveRules,
-               params: object = None, rng: np.random.Generator | None = None) -> PlanResult:
+def plan_exact(
+    grid: GridMap, start: Cell, goal: Cell, rules: MoveRules, params: object = None, rng: np.random.Generator | None = None
+) -> PlanResult:
     """Planner entry point (the shared signature; params and rng are unused)."""
     t0 = time.perf_counter()
     path, length = shortest_path(grid, start, goal, rules)
     turns, max_turn = path_turns(path, rules.start_heading)
     return PlanResult(
-        planner="exact", success=True, path=tuple(path), length_cells=length,
-        turns=turns, max_turn_deg=max_turn, time_s=time.perf_counter() - t0,
+        planner="exact",
+        success=True,
+        path=tuple(path),
+        length_cells=length,
+        turns=turns,
+        max_turn_deg=max_turn,
+        time_s=time.perf_counter() - t0,
         colony_best_length_cells=length,
     )
 
 
-def cost_to_go(grid: GridMap, goal: Cell, rules: MoveRules,
-               mask: np.ndarray | None = None) -> np.ndarray:
+def cost_to_go(grid: GridMap, goal: Cell, rules: MoveRules, mask: np.ndarray | None = None) -> np.ndarray:
     """float (rows, cols, 9): the exact remaining length from (cell, heading)
     to the goal under the rules, inf where the goal cannot be reached.
     Heading index NO_HEADING (8) is a state that may move any way.
 
-    Dijkstra backwards from the goal, settling whole buckets at once: every
-    move costs at least 1, so no open state with a cost below (smallest open
-    cost + 1) can still improve, and all of them are settled and expanded in
-    one numpy step. The number of steps is the largest cost, not the number
-    of states, and each step touches only the frontier.
+    A compiled Dijkstra backwards from the goal over (cell, entering
+    heading), with a bucket queue (exact_kernel.backward_costs).
     """
     if mask is None:
         mask = move_mask(grid, rules)
     rows, cols = grid.shape
     m = min(rules.max_turn_steps, 4)
-    # State = cell * 8 + h, h the move that entered the cell. The states that
-    # can precede (cell, h) are (cell - d_h, h') for every h' that may turn
-    # into h: the turn window around h, which is symmetric.
-    window = np.array([[(h + j) % 8 for j in range(-m, m + 1)] if m < 4 else list(range(8))
-                       for h in range(8)])
-    mask_flat = mask.reshape(rows * cols, 8)
-    dist = np.full(rows * cols * 8, np.inf)
-    settled = np.zeros(rows * cols * 8, dtype=bool)
-    open_ids = (goal[0] * cols + goal[1]) * 8 + np.arange(8)
-    dist[open_ids] = 0.0
-    while open_ids.size:
-        cost = dist[open_ids]
-        now = cost < cost.min() + 1.0
-        frontier, open_ids = open_ids[now], open_ids[~now]
-        settled[frontier] = True
-        cell, h = np.divmod(frontier, 8)
-        r, c = np.divmod(cell, cols)
-        pr, pc = r - DIR_ROW[h], c - DIR_COL[h]
-        ok = (pr >= 0) & (pr < rows) & (pc >= 0) & (pc < cols)
-        prev_cell = np.where(ok, pr * cols + pc, 0)
-        ok &= mask_flat[prev_cell, h]
-        frontier, h, prev_cell = frontier[ok], h[ok], prev_cell[ok]
-        preds = (prev_cell[:, None] * 8 + window[h]).ravel()
-        vals = np.repeat(dist[frontier] + STEP_LENGTH[h], window.shape[1])
-        better = (vals < dist[preds]) & ~settled[preds]
-        preds, vals = preds[better], vals[better]
-        np.minimum.at(dist, preds, vals)
-        open_ids = np.unique(np.concatenate([open_ids, preds]))
+    # The states that can precede (cell, h) are (cell - d_h, h') for every h'
+    # that may turn into h: the turn window around h, which is symmetric.
+    window = np.array([[(h + j) % 8 for j in range(-m, m + 1)] if m < 4 else list(range(8)) for h in range(8)], dtype=np.int64)
+    dist = backward_costs(_pack(mask), rows, cols, goal[0] * cols + goal[1], window)
     entered = dist.reshape(rows, cols, 8)
     padded = np.full((rows + 2, cols + 2, 8), np.inf)
     padded[1:-1, 1:-1] = entered
     through = np.empty((rows, cols, 8))
     for k, (dr, dc) in enumerate(DIRECTIONS):
-        through[:, :, k] = padded[1 + dr: 1 + dr + rows, 1 + dc: 1 + dc + cols, k] + STEP_LENGTH[k]
+        through[:, :, k] = padded[1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols, k] + STEP_LENGTH[k]
     through[~mask] = np.inf
     result = np.empty((rows, cols, 9))
     result[:, :, :8] = entered

@@ -1,18 +1,23 @@
-"""The exact reference against published optimal lengths, and cost_to_go
-against shortest_path."""
+"""The exact reference against published optimal lengths, cost_to_go
+against shortest_path, and the compiled search against the pure-Python one
+it replaced (tests/planning/exact_reference.py) on random maps and rules."""
 
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from bcaca_mav.errors import ConfigError, NoPathError
 from bcaca_mav.grid import GridMap, from_rows, load_movingai
 from bcaca_mav.planning.exact import cost_to_go, plan_exact, shortest_path
-from bcaca_mav.planning.moves import NO_HEADING, MoveRules, path_length, path_violation
+from bcaca_mav.planning.moves import DIRECTIONS, NO_HEADING, MoveRules, move_mask, path_length, path_violation
 
+from . import exact_reference
 from .support import BUNDLED_MAPS, DATA, picture, read_scen
 
 ARENA = load_movingai(DATA / "arena.map")
@@ -24,8 +29,7 @@ def test_arena_scen_has_all_queries():
     assert len(ARENA_QUERIES) == 130
 
 
-@pytest.mark.parametrize(("start", "goal", "optimal"), ARENA_QUERIES,
-                         ids=[f"{s}-{g}" for s, g, _ in ARENA_QUERIES])
+@pytest.mark.parametrize(("start", "goal", "optimal"), ARENA_QUERIES, ids=[f"{s}-{g}" for s, g, _ in ARENA_QUERIES])
 def test_arena_optimal_lengths(start, goal, optimal):
     path, length = shortest_path(ARENA, start, goal, UNLIMITED)
     assert length == pytest.approx(optimal, abs=1e-6), picture(ARENA, start, goal, path=path)
@@ -48,27 +52,29 @@ KNOWN = [
 ]
 
 
-@pytest.mark.parametrize(("name", "rules", "optimal"), KNOWN,
-                         ids=[f"{n[:-4]}-{r.max_turn_deg}{'-cc' if r.corner_cutting else ''}"
-                              for n, r, _ in KNOWN])
+@pytest.mark.parametrize(
+    ("name", "rules", "optimal"),
+    KNOWN,
+    ids=[f"{n[:-4]}-{r.max_turn_deg}{'-cc' if r.corner_cutting else ''}" for n, r, _ in KNOWN],
+)
 def test_known_optimal_lengths(name, rules, optimal):
     grid = load_movingai(BUNDLED_MAPS / name)
     result = plan_exact(grid, (0, 0), (19, 19), rules)
     assert result.success
-    assert result.length_cells == pytest.approx(optimal, abs=1e-4), \
-        picture(grid, (0, 0), (19, 19), result)
+    assert result.length_cells == pytest.approx(optimal, abs=1e-4), picture(grid, (0, 0), (19, 19), result)
     assert path_violation(grid, result.path, rules) is None
     assert result.max_turn_deg <= rules.max_turn_deg
 
 
-WALLED = from_rows(["..#..",
-                    "..#..",
-                    "..#.."])
+WALLED = from_rows(["..#..", "..#..", "..#.."])
 
 
 def test_unreachable_goal_says_why():
-    with pytest.raises(NoPathError, match=r"no path from \(0, 0\) to \(0, 4\) with turns of at "
-                                          r"most 90 degrees and no corner cutting"):
+    with pytest.raises(
+        NoPathError,
+        match=r"no path from \(0, 0\) to \(0, 4\) with turns of at "
+        r"most 90 degrees and no corner cutting",
+    ):
         plan_exact(WALLED, (0, 0), (0, 4), MoveRules(max_turn_deg=90))
 
 
@@ -105,12 +111,10 @@ def test_cost_to_go_agrees_with_shortest_path(max_turn_deg, seed):
         for heading in (NO_HEADING, *range(8)):
             start_heading = None if heading == NO_HEADING else heading
             try:
-                _, length = shortest_path(grid, start, goal, MoveRules(
-                    max_turn_deg, rules.corner_cutting, start_heading))
+                _, length = shortest_path(grid, start, goal, MoveRules(max_turn_deg, rules.corner_cutting, start_heading))
             except NoPathError:
                 length = math.inf
-            assert ctg[start][heading] == pytest.approx(length, abs=1e-9), \
-                f"heading {heading}" + picture(grid, start, goal)
+            assert ctg[start][heading] == pytest.approx(length, abs=1e-9), f"heading {heading}" + picture(grid, start, goal)
 
 
 def test_start_on_an_obstacle_is_refused():
@@ -123,3 +127,130 @@ def test_cells_outside_the_map_are_refused():
     # Negative indices must not wrap round to the other side of the map.
     with pytest.raises(ConfigError, match="outside the map"):
         shortest_path(WALLED, (-1, 0), (-2, 0), MoveRules())
+
+
+INF = math.inf
+
+
+@st.composite
+def rule_cases(draw, max_side: int = 9):
+    """A small random map, two free cells on it and move rules with every option drawn."""
+    rows, cols = draw(st.integers(2, max_side)), draw(st.integers(2, max_side))
+    free = np.random.default_rng(draw(st.integers(0, 2**32 - 1))).random((rows, cols)) >= draw(
+        st.sampled_from([0.0, 0.1, 0.2, 0.3])
+    )
+    cells = [tuple(map(int, c)) for c in np.argwhere(free)]
+    if len(cells) < 2:
+        free[:] = True
+        cells = [tuple(map(int, c)) for c in np.argwhere(free)]
+    start, goal = draw(st.sampled_from(cells)), draw(st.sampled_from(cells))
+    lengths = st.sampled_from([0.0, 0.3, 0.6, 1.0, 1.5, 2.2, INF])
+    room = draw(st.none() | st.tuples(lengths, lengths, lengths, lengths))
+    rules = MoveRules(
+        max_turn_deg=draw(st.sampled_from([45, 90, 135, 180])),
+        corner_cutting=draw(st.booleans()),
+        start_heading=draw(st.sampled_from([None, *range(8)])),
+        turn_room_cells=room,
+        start_room_cells=draw(st.sampled_from([0.0, 0.0, 1.0, 2.5])),
+        goal_room_cells=draw(st.sampled_from([0.0, 0.0, 1.0, 3.0])),
+        goal_headings=draw(st.none() | st.frozensets(st.integers(0, 7), min_size=1)),
+        clearance_cells=draw(st.sampled_from([0.0, 0.0, 0.3, 0.5])),
+    )
+    return GridMap(free, name="random"), start, goal, rules
+
+
+def reference_length(grid, start, goal, rules, mask=None) -> float:
+    try:
+        path, length = exact_reference.shortest_path(grid, start, goal, rules, mask=mask)
+    except NoPathError:
+        return INF
+    return length
+
+
+def checked_length(grid, start, goal, rules, mask=None) -> float:
+    """The compiled search's length, after checking its path keeps the rules."""
+    try:
+        path, length = shortest_path(grid, start, goal, rules, mask=mask)
+    except NoPathError:
+        return INF
+    assert path[0] == start and path[-1] == goal
+    assert path_violation(grid, path, rules) is None, picture(grid, start, goal, path=path)
+    assert path_length(path) == pytest.approx(length, abs=1e-9)
+    return length
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(rule_cases())
+def test_the_compiled_search_is_as_short_as_the_pure_python_one(case):
+    grid, start, goal, rules = case
+    assert checked_length(grid, start, goal, rules) == pytest.approx(reference_length(grid, start, goal, rules), abs=1e-9), (
+        f"{rules}" + picture(grid, start, goal)
+    )
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(rule_cases(), st.integers(0, 2**32 - 1))
+def test_a_restricted_mask_is_honoured_as_before(case, seed):
+    # corridor_search passes a mask narrower than the map's own moves.
+    grid, start, goal, rules = case
+    mask = move_mask(grid, rules) & (np.random.default_rng(seed).random(grid.shape + (8,)) < 0.8)
+    try:
+        path, length = shortest_path(grid, start, goal, rules, mask=mask)
+    except NoPathError:
+        length = INF
+    else:
+        for a, b in zip(path, path[1:]):
+            assert mask[a[0], a[1], DIRECTIONS.index((b[0] - a[0], b[1] - a[1]))]
+    assert length == pytest.approx(reference_length(grid, start, goal, rules, mask=mask), abs=1e-9)
+
+
+ROOMY = [
+    MoveRules(max_turn_deg=90),
+    MoveRules(max_turn_deg=45, corner_cutting=True),
+    MoveRules(max_turn_deg=90, turn_room_cells=(0.6, 0.6, 0.6, 0.6)),
+    MoveRules(max_turn_deg=90, turn_room_cells=(0.29, 0.7, 1.69, INF), clearance_cells=0.5),
+    MoveRules(
+        max_turn_deg=135,
+        start_heading=0,
+        turn_room_cells=(0.73, 1.75, 4.23, INF),
+        start_room_cells=2.0,
+        goal_room_cells=3.0,
+        goal_headings=frozenset({0, 6, 7}),
+    ),
+]
+
+
+@pytest.mark.parametrize("rules", ROOMY, ids=range(len(ROOMY)))
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_compiled_search_agrees_on_larger_maps(rules, seed):
+    grid = random_grid(np.random.default_rng(seed), 48, 64, 0.2)
+    free = [tuple(map(int, c)) for c in np.argwhere(grid.free)]
+    start, goal = free[0], free[-1]
+    assert checked_length(grid, start, goal, rules) == pytest.approx(reference_length(grid, start, goal, rules), abs=1e-9)
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(rule_cases(max_side=8))
+def test_the_compiled_cost_to_go_equals_the_numpy_one(case):
+    grid, _, goal, rules = case
+    rules = MoveRules(max_turn_deg=rules.max_turn_deg, corner_cutting=rules.corner_cutting, clearance_cells=rules.clearance_cells)
+    ours, theirs = cost_to_go(grid, goal, rules), exact_reference.cost_to_go(grid, goal, rules)
+    assert ours.shape == theirs.shape
+    assert (np.isinf(ours) == np.isinf(theirs)).all()
+    finite = np.isfinite(theirs)
+    np.testing.assert_allclose(ours[finite], theirs[finite], atol=1e-9)
+
+
+def test_a_large_map_with_turn_room_is_planned_within_a_generous_budget():
+    # The speed target is 1 s at 1024 x 1024 (bench/planners.py --scale); here
+    # a quarter of that map gets ten times as long in processor time. The
+    # pure-Python search took over a minute on it.
+    free = np.random.default_rng(3).random((512, 512)) >= 0.2
+    free[:2, :2] = free[-2:, -2:] = True
+    grid = GridMap(free)
+    rules = MoveRules(max_turn_deg=90, turn_room_cells=(0.29, 0.7, 1.69, INF), clearance_cells=0.5)
+    shortest_path(grid, (0, 0), (1, 1), rules)  # the compiled code loaded, the map's moves built
+    t0 = time.process_time()
+    path, length = shortest_path(grid, (0, 0), (511, 511), rules)
+    assert time.process_time() - t0 < 10.0
+    assert path_violation(grid, path, rules) is None and length >= 511 * math.sqrt(2)

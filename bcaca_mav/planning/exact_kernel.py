@@ -1,0 +1,317 @@
+"""Compiled searches behind planning/exact.py: A* over an integer state and
+bucketed backward Dijkstras, in numba.
+
+The A* kernel knows nothing of turns or legs. A state is
+``(cell * n_head + head) * n_class + cls``; what a move does to (head, cls) is
+a small table built in Python from the move rules (``StateTables``): -1 where
+the move is not allowed, else the class after it. The same kernel thus
+searches over cells (no turn limit), (cell, heading) (a turn limit), or
+(cell, heading, leg class) (room for turns), exactly as the rules say.
+
+States live in an open-addressing hash table, not in arrays over the whole
+state space: guided by the exact length without turn limit or legs
+(``cell_costs``), A* touches a band around the path,
+and a 4096 x 4096 map with a turn limit and leg classes has billions of
+states, of which a few million are seen. Memory grows with the states the
+search touches (about 50 bytes each, plus the heap), not with the map.
+
+Compiled with ``cache=True``: the compilation is paid once per installation,
+and each process pays only the cache load on its first call.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+SQRT2 = math.sqrt(2.0)
+_EMPTY = -1
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+
+
+@numba.njit(cache=True)
+def _slot(keys: np.ndarray, key: int, bits: int) -> int:
+    """The slot of ``key`` in the table, or of the empty slot where it would go."""
+    mask = (1 << bits) - 1
+    i = np.int64((np.uint64(key) * _GOLDEN) >> np.uint64(64 - bits))
+    while True:
+        k = keys[i]
+        if k == key or k == _EMPTY:
+            return i
+        i = (i + 1) & mask
+
+
+@numba.njit(cache=True)
+def _grow(keys: np.ndarray, g: np.ndarray, parent: np.ndarray, bits: int):
+    new_bits = bits + 1
+    size = 1 << new_bits
+    nkeys = np.full(size, _EMPTY, dtype=np.int64)
+    ng = np.empty(size, dtype=np.float64)
+    nparent = np.empty(size, dtype=np.int64)
+    for i in range(keys.size):
+        k = keys[i]
+        if k != _EMPTY:
+            j = _slot(nkeys, k, new_bits)
+            nkeys[j] = k
+            ng[j] = g[i]
+            nparent[j] = parent[i]
+    return nkeys, ng, nparent, new_bits
+
+
+@numba.njit(cache=True)
+def _before(f1: float, g1: float, f2: float, g2: float) -> bool:
+    # Lower f first; among equal f the deeper state, which A* on a grid with
+    # many equal-f states reaches the goal through without widening.
+    return f1 < f2 or (f1 == f2 and g1 > g2)
+
+
+@numba.njit(cache=True)
+def _heap_push(hf, hg, hs, n, f, g, s) -> None:
+    """Adds (f, g, s) to a heap of n entries; the arrays hold at least n + 1."""
+    i = n
+    while i > 0:
+        up = (i - 1) >> 1
+        if not _before(f, g, hf[up], hg[up]):
+            break
+        hf[i], hg[i], hs[i] = hf[up], hg[up], hs[up]
+        i = up
+    hf[i], hg[i], hs[i] = f, g, s
+
+
+@numba.njit(cache=True)
+def _heap_pop(hf, hg, hs, n):
+    """Removes the top (returned by the caller beforehand) from a heap of n entries."""
+    n -= 1
+    f, g, s = hf[n], hg[n], hs[n]
+    i = 0
+    while True:
+        child = 2 * i + 1
+        if child >= n:
+            break
+        if child + 1 < n and _before(hf[child + 1], hg[child + 1], hf[child], hg[child]):
+            child += 1
+        if not _before(hf[child], hg[child], f, g):
+            break
+        hf[i], hg[i], hs[i] = hf[child], hg[child], hs[child]
+        i = child
+    if n > 0:
+        hf[i], hg[i], hs[i] = f, g, s
+    return n
+
+
+@numba.njit(cache=True)
+def astar(
+    moves: np.ndarray,
+    rows: int,
+    cols: int,
+    start_state: int,
+    goal_cell: int,
+    n_head: int,
+    n_class: int,
+    trans: np.ndarray,
+    next_head: np.ndarray,
+    goal_ok: np.ndarray,
+    to_go: np.ndarray,
+):
+    """A* from ``start_state`` to any state on ``goal_cell`` whose (head, cls)
+    ``goal_ok`` accepts.
+
+    moves: uint8 per cell, bit k set when move k leaves it (free, in bounds, no
+    clipped corner, clear). trans: int (n_head * n_class, 8), the class after
+    move k from (head, cls), -1 when the rules forbid it. next_head: int (8,),
+    the head after move k. to_go: per cell, a heuristic that is consistent
+    under every allowed move, inf where the goal cannot be reached.
+
+    Returns (states of the path from the start, its length, states touched);
+    an empty path when the goal cannot be reached."""
+    dr8 = np.array([0, -1, -1, -1, 0, 1, 1, 1])
+    dc8 = np.array([1, 1, 0, -1, -1, -1, 0, 1])
+    step8 = np.array([1.0, SQRT2, 1.0, SQRT2, 1.0, SQRT2, 1.0, SQRT2])
+    per_cell = n_head * n_class
+
+    bits = 16
+    keys = np.full(1 << bits, _EMPTY, dtype=np.int64)
+    g = np.empty(1 << bits, dtype=np.float64)
+    parent = np.empty(1 << bits, dtype=np.int64)
+    count = 0
+    hf = np.empty(1 << 12, dtype=np.float64)
+    hg = np.empty(1 << 12, dtype=np.float64)
+    hs = np.empty(1 << 12, dtype=np.int64)
+
+    i = _slot(keys, start_state, bits)
+    keys[i], g[i], parent[i] = start_state, 0.0, -1
+    count = 1
+    _heap_push(hf, hg, hs, 0, to_go[start_state // per_cell], 0.0, start_state)
+    n = 1
+    end = -1
+    while n > 0:
+        gs, state = hg[0], hs[0]
+        n = _heap_pop(hf, hg, hs, n)
+        i = _slot(keys, state, bits)
+        if gs > g[i]:
+            continue  # a stale entry: the state was reached more cheaply since
+        cell = state // per_cell
+        hc = state - cell * per_cell
+        if cell == goal_cell and goal_ok[hc]:
+            end = state
+            break
+        r, c = cell // cols, cell % cols
+        bitset = moves[cell]
+        for k in range(8):
+            if not (bitset >> k) & 1:
+                continue
+            cls = trans[hc, k]
+            if cls < 0:
+                continue
+            nr, nc = r + dr8[k], c + dc8[k]
+            ncell = nr * cols + nc
+            hn = to_go[ncell]
+            if hn == np.inf:
+                continue
+            nxt = (ncell * n_head + next_head[k]) * n_class + cls
+            ng = gs + step8[k]
+            j = _slot(keys, nxt, bits)
+            if keys[j] == _EMPTY:
+                keys[j] = nxt
+                count += 1
+            elif ng >= g[j] - 1e-12:
+                continue
+            g[j] = ng
+            parent[j] = state
+            if n == hf.size:
+                hf = np.concatenate((hf, np.empty(n, dtype=np.float64)))
+                hg = np.concatenate((hg, np.empty(n, dtype=np.float64)))
+                hs = np.concatenate((hs, np.empty(n, dtype=np.int64)))
+            _heap_push(hf, hg, hs, n, ng + hn, ng, nxt)
+            n += 1
+            if 2 * count > keys.size:
+                keys, g, parent, bits = _grow(keys, g, parent, bits)
+    if end < 0:
+        return np.empty(0, dtype=np.int64), np.inf, count
+    length = 0
+    s = end
+    while s >= 0:
+        length += 1
+        s = parent[_slot(keys, s, bits)]
+    path = np.empty(length, dtype=np.int64)
+    s = end
+    for t in range(length - 1, -1, -1):
+        path[t] = s
+        s = parent[_slot(keys, s, bits)]
+    return path, g[_slot(keys, end, bits)], count
+
+
+@numba.njit(cache=True)
+def _wider(stacks: np.ndarray) -> np.ndarray:
+    wider = np.empty((stacks.shape[0], 2 * stacks.shape[1]), dtype=stacks.dtype)
+    wider[:, : stacks.shape[1]] = stacks
+    return wider
+
+
+@numba.njit(cache=True)
+def backward_costs(moves: np.ndarray, rows: int, cols: int, goal_cell: int, window: np.ndarray) -> np.ndarray:
+    """float (rows * cols * 8,): the exact remaining length to the goal from
+    (cell, h), h the move that entered the cell, under the turn window.
+
+    Dijkstra backwards from the goal with buckets one cell long: every move
+    costs at least 1, so when the search reaches the bucket [b, b + 1) no
+    state left open can still lower a cost in it, and the bucket is settled in
+    any order. Moves cost 1 or sqrt 2, so a settled state only fills the next
+    two buckets: three rotating stacks are the whole queue.
+
+    window: int (8, w): the headings h' that may turn into h (symmetric)."""
+    dr8 = np.array([0, -1, -1, -1, 0, 1, 1, 1])
+    dc8 = np.array([1, 1, 0, -1, -1, -1, 0, 1])
+    step8 = np.array([1.0, SQRT2, 1.0, SQRT2, 1.0, SQRT2, 1.0, SQRT2])
+    n_states = rows * cols * 8
+    dist = np.full(n_states, np.inf)
+    done = np.zeros(n_states, dtype=np.bool_)
+    stacks = np.empty((3, 1024), dtype=np.int64)
+    sizes = np.zeros(3, dtype=np.int64)
+    for h in range(8):
+        s = goal_cell * 8 + h
+        dist[s] = 0.0
+        stacks[0, sizes[0]] = s
+        sizes[0] += 1
+    bucket = 0
+    width = window.shape[1]
+    while sizes[0] + sizes[1] + sizes[2] > 0:
+        b = bucket % 3
+        while sizes[b] > 0:
+            sizes[b] -= 1
+            s = stacks[b, sizes[b]]
+            if done[s]:
+                continue
+            done[s] = True
+            cell, h = s // 8, s % 8
+            pr, pc = cell // cols - dr8[h], cell % cols - dc8[h]
+            if pr < 0 or pr >= rows or pc < 0 or pc >= cols:
+                continue
+            prev_cell = pr * cols + pc
+            if not (moves[prev_cell] >> h) & 1:
+                continue
+            nd = dist[s] + step8[h]
+            nb = int(math.floor(nd))
+            for j in range(width):
+                p = prev_cell * 8 + window[h, j]
+                if done[p] or nd >= dist[p]:
+                    continue
+                dist[p] = nd
+                # nd >= bucket + 1, and the bucket of a state is the floor of its cost.
+                t = nb % 3
+                if sizes[t] == stacks.shape[1]:
+                    stacks = _wider(stacks)
+                stacks[t, sizes[t]] = p
+                sizes[t] += 1
+        bucket += 1
+    return dist
+
+
+@numba.njit(cache=True)
+def cell_costs(moves: np.ndarray, rows: int, cols: int, goal_cell: int) -> np.ndarray:
+    """float (rows * cols,): the exact remaining length to the goal from each
+    cell over the allowed moves, with no turn limit and no legs (inf where the
+    goal cannot be reached). A lower bound under any stricter rules over the
+    same moves, and consistent under every move, hence a heuristic for them.
+    The same bucketed Dijkstra as ``backward_costs``, over cells."""
+    dr8 = np.array([0, -1, -1, -1, 0, 1, 1, 1])
+    dc8 = np.array([1, 1, 0, -1, -1, -1, 0, 1])
+    step8 = np.array([1.0, SQRT2, 1.0, SQRT2, 1.0, SQRT2, 1.0, SQRT2])
+    n_cells = rows * cols
+    dist = np.full(n_cells, np.inf)
+    done = np.zeros(n_cells, dtype=np.bool_)
+    stacks = np.empty((3, 1024), dtype=np.int64)
+    sizes = np.zeros(3, dtype=np.int64)
+    dist[goal_cell] = 0.0
+    stacks[0, 0] = goal_cell
+    sizes[0] = 1
+    bucket = 0
+    while sizes[0] + sizes[1] + sizes[2] > 0:
+        b = bucket % 3
+        while sizes[b] > 0:
+            sizes[b] -= 1
+            y = stacks[b, sizes[b]]
+            if done[y]:
+                continue
+            done[y] = True
+            r, c = y // cols, y % cols
+            for k in range(8):
+                pr, pc = r - dr8[k], c - dc8[k]
+                if pr < 0 or pr >= rows or pc < 0 or pc >= cols:
+                    continue
+                x = pr * cols + pc
+                if done[x] or not (moves[x] >> k) & 1:
+                    continue
+                nd = dist[y] + step8[k]
+                if nd >= dist[x]:
+                    continue
+                dist[x] = nd
+                t = int(math.floor(nd)) % 3
+                if sizes[t] == stacks.shape[1]:
+                    stacks = _wider(stacks)
+                stacks[t, sizes[t]] = x
+                sizes[t] += 1
+        bucket += 1
+    return dist
