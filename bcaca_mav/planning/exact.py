@@ -68,13 +68,16 @@ class StateTables:
     any goal heading), else 9 (NO_HEADING before the first move). n_class: leg
     classes per heading. trans[head * n_class + cls, k]: the class after move k,
     -1 when the rules forbid it. next_head[k]: the head after move k.
-    goal_ok[head * n_class + cls]: the goal may be reached in that state."""
+    goal_ok[head * n_class + cls]: the goal may be reached in that state.
+    better[head * n_class + cls]: the classes of the same head that allow
+    every move and arrival it does, and more (-1 pads)."""
 
     n_head: int
     n_class: int
     trans: np.ndarray
     next_head: np.ndarray
     goal_ok: np.ndarray
+    better: np.ndarray
     start_head: int
     start_class: int
 
@@ -107,7 +110,14 @@ def state_tables(rules: MoveRules) -> StateTables:
     if not rules.needs_room and rules.goal_headings is None:
         if not turn_limited:
             return StateTables(
-                1, 1, np.zeros((1, 8), dtype=np.int64), np.zeros(8, dtype=np.int64), np.ones(1, dtype=np.bool_), 0, 0
+                1,
+                1,
+                np.zeros((1, 8), dtype=np.int64),
+                np.zeros(8, dtype=np.int64),
+                np.ones(1, dtype=np.bool_),
+                np.full((1, 1), -1, dtype=np.int64),
+                0,
+                0,
             )
         return StateTables(
             9,
@@ -115,6 +125,7 @@ def state_tables(rules: MoveRules) -> StateTables:
             np.where(table, 0, -1).astype(np.int64),
             np.arange(8, dtype=np.int64),
             np.ones(9, dtype=np.bool_),
+            np.full((9, 1), -1, dtype=np.int64),
             NO_HEADING if rules.start_heading is None else rules.start_heading,
             0,
         )
@@ -166,15 +177,36 @@ def state_tables(rules: MoveRules) -> StateTables:
                     trans[row, k] = class_of[h][(p, min(n + 1, last_n[h]))]
                 elif vec[turn_steps(h, k) - 1] == 0:
                     trans[row, k] = class_of[k][(turn_steps(h, k), 1)]
+    better = _dominating_classes(vectors, n_class)
     return StateTables(
         9,
         n_class,
         trans,
         np.arange(8, dtype=np.int64),
         goal_ok,
+        better,
         NO_HEADING if rules.start_heading is None else rules.start_heading,
         0,
     )
+
+
+def _dominating_classes(vectors: list[list[tuple[int, ...]]], n_class: int) -> np.ndarray:
+    """int (9 * n_class, w): per (heading, class), the classes of the heading
+    that need no more steps before any turn or the goal (-1: never allowed)."""
+
+    def at_least_as_free(a: tuple[int, ...], b: tuple[int, ...]) -> bool:
+        return all(y < 0 or 0 <= x <= y for x, y in zip(a, b))
+
+    rows: dict[int, list[int]] = {}
+    for h, classes in enumerate(vectors):
+        for c in range(1, len(classes)):
+            rows[h * n_class + c] = [
+                h * n_class + d for d in range(1, len(classes)) if d != c and at_least_as_free(classes[d], classes[c])
+            ]
+    better = np.full((9 * n_class, max([1] + [len(r) for r in rows.values()])), -1, dtype=np.int64)
+    for row, found in rows.items():
+        better[row, : len(found)] = found
+    return better
 
 
 def shortest_path(
@@ -195,8 +227,8 @@ def shortest_path(
     # prunes every cell the goal cannot be reached from at all.
     to_go = cell_costs(moves, grid.rows, cols, goal_id)
     start_state = ((start[0] * cols + start[1]) * t.n_head + t.start_head) * t.n_class + t.start_class
-    states, length, _ = astar(
-        moves, grid.rows, cols, start_state, goal_id, t.n_head, t.n_class, t.trans, t.next_head, t.goal_ok, to_go
+    states, length, _, _ = astar(
+        moves, grid.rows, cols, start_state, goal_id, t.n_head, t.n_class, t.trans, t.next_head, t.goal_ok, t.better, to_go
     )
     if states.size == 0:
         raise _no_path(start, goal, rules)

@@ -8,12 +8,13 @@ the move is not allowed, else the class after it. The same kernel thus
 searches over cells (no turn limit), (cell, heading) (a turn limit), or
 (cell, heading, leg class) (room for turns), exactly as the rules say.
 
-States live in an open-addressing hash table, not in arrays over the whole
-state space: guided by the exact length without turn limit or legs
-(``cell_costs``), A* touches a band around the path,
-and a 4096 x 4096 map with a turn limit and leg classes has billions of
-states, of which a few million are seen. Memory grows with the states the
-search touches (about 50 bytes each, plus the heap), not with the map.
+States are stored by tiles of 8 x 8 cells, allocated when the search first
+reaches a tile, not in arrays over the whole state space: a 4096 x 4096 map
+with a turn limit and leg classes has billions of states, and A*, guided by
+the exact length without turn limit or legs (``cell_costs``), reaches a band
+around the path. Memory grows with the area searched (12 bytes a state of a
+reached tile, plus the heap), not with the map; the states of neighbouring
+cells share cache lines.
 
 Compiled with ``cache=True``: the compilation is paid once per installation,
 and each process pays only the cache load on its first call.
@@ -27,47 +28,16 @@ import numba
 import numpy as np
 
 SQRT2 = math.sqrt(2.0)
-_EMPTY = -1
-_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 
 
-@numba.njit(cache=True)
-def _slot(keys: np.ndarray, key: int, bits: int) -> int:
-    """The slot of ``key`` in the table, or of the empty slot where it would go."""
-    mask = (1 << bits) - 1
-    i = np.int64((np.uint64(key) * _GOLDEN) >> np.uint64(64 - bits))
-    while True:
-        k = keys[i]
-        if k == key or k == _EMPTY:
-            return i
-        i = (i + 1) & mask
-
-
-@numba.njit(cache=True)
-def _grow(keys: np.ndarray, g: np.ndarray, parent: np.ndarray, bits: int):
-    new_bits = bits + 1
-    size = 1 << new_bits
-    nkeys = np.full(size, _EMPTY, dtype=np.int64)
-    ng = np.empty(size, dtype=np.float64)
-    nparent = np.empty(size, dtype=np.int64)
-    for i in range(keys.size):
-        k = keys[i]
-        if k != _EMPTY:
-            j = _slot(nkeys, k, new_bits)
-            nkeys[j] = k
-            ng[j] = g[i]
-            nparent[j] = parent[i]
-    return nkeys, ng, nparent, new_bits
-
-
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _before(f1: float, g1: float, f2: float, g2: float) -> bool:
     # Lower f first; among equal f the deeper state, which A* on a grid with
     # many equal-f states reaches the goal through without widening.
     return f1 < f2 or (f1 == f2 and g1 > g2)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _heap_push(hf, hg, hs, n, f, g, s) -> None:
     """Adds (f, g, s) to a heap of n entries; the arrays hold at least n + 1."""
     i = n
@@ -80,7 +50,7 @@ def _heap_push(hf, hg, hs, n, f, g, s) -> None:
     hf[i], hg[i], hs[i] = f, g, s
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _heap_pop(hf, hg, hs, n):
     """Removes the top (returned by the caller beforehand) from a heap of n entries."""
     n -= 1
@@ -101,7 +71,22 @@ def _heap_pop(hf, hg, hs, n):
     return n
 
 
-@numba.njit(cache=True)
+_TILE_BITS = 3  # states are stored by tiles of 8 x 8 cells
+_TILE = 1 << _TILE_BITS
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _dominated(g, base, better, hc, length) -> bool:
+    for j in range(better.shape[1]):
+        other = better[hc, j]
+        if other < 0:
+            return False
+        if g[base + other] <= length:
+            return True
+    return False
+
+
+@numba.njit(cache=True, error_model="numpy")
 def astar(
     moves: np.ndarray,
     rows: int,
@@ -113,6 +98,7 @@ def astar(
     trans: np.ndarray,
     next_head: np.ndarray,
     goal_ok: np.ndarray,
+    better: np.ndarray,
     to_go: np.ndarray,
 ):
     """A* from ``start_state`` to any state on ``goal_cell`` whose (head, cls)
@@ -121,43 +107,60 @@ def astar(
     moves: uint8 per cell, bit k set when move k leaves it (free, in bounds, no
     clipped corner, clear). trans: int (n_head * n_class, 8), the class after
     move k from (head, cls), -1 when the rules forbid it. next_head: int (8,),
-    the head after move k. to_go: per cell, a heuristic that is consistent
-    under every allowed move, inf where the goal cannot be reached.
+    the head after move k. better: int (n_head * n_class, w), for each
+    (head, cls) the (head, cls') of the same cell that allow everything it
+    does, and more (-1 pads): a state is not pushed nor expanded when one of
+    those was reached at no greater length, which keeps the search exact.
+    to_go: per cell, a heuristic that is consistent under every allowed move,
+    inf where the goal cannot be reached.
 
-    Returns (states of the path from the start, its length, states touched);
-    an empty path when the goal cannot be reached."""
+    Returns (states of the path from the start, its length, states touched,
+    bytes of state storage); an empty path when the goal cannot be reached."""
     dr8 = np.array([0, -1, -1, -1, 0, 1, 1, 1])
     dc8 = np.array([1, 1, 0, -1, -1, -1, 0, 1])
     step8 = np.array([1.0, SQRT2, 1.0, SQRT2, 1.0, SQRT2, 1.0, SQRT2])
     per_cell = n_head * n_class
-
-    bits = 16
-    keys = np.full(1 << bits, _EMPTY, dtype=np.int64)
-    g = np.empty(1 << bits, dtype=np.float64)
-    parent = np.empty(1 << bits, dtype=np.int64)
-    count = 0
+    # Lengths and back-pointers, allocated a tile of cells at a time when the
+    # search first reaches it: memory follows the area searched, and the
+    # states of neighbouring cells share cache lines. back: the move into the
+    # state and the (head, cls) it came from, k * per_cell + hc; -1 at the start.
+    tiles_c = (cols + _TILE - 1) >> _TILE_BITS
+    tile_block = np.full(((rows + _TILE - 1) >> _TILE_BITS) * tiles_c, -1, dtype=np.int64)
+    block = _TILE * _TILE * per_cell
+    n_blocks = 0
+    g = np.full(16 * block, np.inf)
+    back = np.empty(16 * block, dtype=np.int32)
     hf = np.empty(1 << 12, dtype=np.float64)
     hg = np.empty(1 << 12, dtype=np.float64)
     hs = np.empty(1 << 12, dtype=np.int64)
+    touched = 0
 
-    i = _slot(keys, start_state, bits)
-    keys[i], g[i], parent[i] = start_state, 0.0, -1
-    count = 1
-    _heap_push(hf, hg, hs, 0, to_go[start_state // per_cell], 0.0, start_state)
+    cell = start_state // per_cell
+    r, c = cell // cols, cell % cols
+    tile_block[(r >> _TILE_BITS) * tiles_c + (c >> _TILE_BITS)] = 0
+    n_blocks = 1
+    base = (((r & (_TILE - 1)) << _TILE_BITS) | (c & (_TILE - 1))) * per_cell
+    g[base + start_state - cell * per_cell] = 0.0
+    back[base + start_state - cell * per_cell] = -1
+    touched = 1
+    _heap_push(hf, hg, hs, 0, to_go[cell], 0.0, start_state)
     n = 1
     end = -1
     while n > 0:
         gs, state = hg[0], hs[0]
         n = _heap_pop(hf, hg, hs, n)
-        i = _slot(keys, state, bits)
-        if gs > g[i]:
-            continue  # a stale entry: the state was reached more cheaply since
         cell = state // per_cell
         hc = state - cell * per_cell
+        r, c = cell // cols, cell % cols
+        base = tile_block[(r >> _TILE_BITS) * tiles_c + (c >> _TILE_BITS)] * block
+        base += (((r & (_TILE - 1)) << _TILE_BITS) | (c & (_TILE - 1))) * per_cell
+        if gs > g[base + hc]:
+            continue  # a stale entry: the state was reached more cheaply since
+        if _dominated(g, base, better, hc, gs):
+            continue
         if cell == goal_cell and goal_ok[hc]:
             end = state
             break
-        r, c = cell // cols, cell % cols
         bitset = moves[cell]
         for k in range(8):
             if not (bitset >> k) & 1:
@@ -170,47 +173,62 @@ def astar(
             hn = to_go[ncell]
             if hn == np.inf:
                 continue
-            nxt = (ncell * n_head + next_head[k]) * n_class + cls
+            tile = (nr >> _TILE_BITS) * tiles_c + (nc >> _TILE_BITS)
+            if tile_block[tile] < 0:
+                if (n_blocks + 1) * block > g.size:
+                    g = np.concatenate((g, np.full(g.size, np.inf)))
+                    back = np.concatenate((back, np.empty(back.size, dtype=np.int32)))
+                tile_block[tile] = n_blocks
+                n_blocks += 1
+            nbase = tile_block[tile] * block + (((nr & (_TILE - 1)) << _TILE_BITS) | (nc & (_TILE - 1))) * per_cell
+            nhc = next_head[k] * n_class + cls
             ng = gs + step8[k]
-            j = _slot(keys, nxt, bits)
-            if keys[j] == _EMPTY:
-                keys[j] = nxt
-                count += 1
-            elif ng >= g[j] - 1e-12:
+            if ng >= g[nbase + nhc] - 1e-12 or _dominated(g, nbase, better, nhc, ng):
                 continue
-            g[j] = ng
-            parent[j] = state
+            if g[nbase + nhc] == np.inf:
+                touched += 1
+            g[nbase + nhc] = ng
+            back[nbase + nhc] = k * per_cell + hc
             if n == hf.size:
                 hf = np.concatenate((hf, np.empty(n, dtype=np.float64)))
                 hg = np.concatenate((hg, np.empty(n, dtype=np.float64)))
                 hs = np.concatenate((hs, np.empty(n, dtype=np.int64)))
-            _heap_push(hf, hg, hs, n, ng + hn, ng, nxt)
+            _heap_push(hf, hg, hs, n, ng + hn, ng, ncell * per_cell + nhc)
             n += 1
-            if 2 * count > keys.size:
-                keys, g, parent, bits = _grow(keys, g, parent, bits)
+    storage = n_blocks * block * 12 + hf.size * 24
     if end < 0:
-        return np.empty(0, dtype=np.int64), np.inf, count
-    length = 0
+        return np.empty(0, dtype=np.int64), np.inf, touched, storage
+    cells = []
     s = end
-    while s >= 0:
-        length += 1
-        s = parent[_slot(keys, s, bits)]
-    path = np.empty(length, dtype=np.int64)
-    s = end
-    for t in range(length - 1, -1, -1):
-        path[t] = s
-        s = parent[_slot(keys, s, bits)]
-    return path, g[_slot(keys, end, bits)], count
+    length = np.inf
+    while True:
+        cell = s // per_cell
+        hc = s - cell * per_cell
+        r, c = cell // cols, cell % cols
+        at = tile_block[(r >> _TILE_BITS) * tiles_c + (c >> _TILE_BITS)] * block
+        at += (((r & (_TILE - 1)) << _TILE_BITS) | (c & (_TILE - 1))) * per_cell + hc
+        if s == end:
+            length = g[at]
+        cells.append(s)
+        code = back[at]
+        if code < 0:
+            break
+        k, phc = code // per_cell, code % per_cell
+        s = ((r - dr8[k]) * cols + (c - dc8[k])) * per_cell + phc
+    path = np.empty(len(cells), dtype=np.int64)
+    for t in range(len(cells)):
+        path[t] = cells[len(cells) - 1 - t]
+    return path, length, touched, storage
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _wider(stacks: np.ndarray) -> np.ndarray:
     wider = np.empty((stacks.shape[0], 2 * stacks.shape[1]), dtype=stacks.dtype)
     wider[:, : stacks.shape[1]] = stacks
     return wider
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def backward_costs(moves: np.ndarray, rows: int, cols: int, goal_cell: int, window: np.ndarray) -> np.ndarray:
     """float (rows * cols * 8,): the exact remaining length to the goal from
     (cell, h), h the move that entered the cell, under the turn window.
@@ -269,7 +287,7 @@ def backward_costs(moves: np.ndarray, rows: int, cols: int, goal_cell: int, wind
     return dist
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def cell_costs(moves: np.ndarray, rows: int, cols: int, goal_cell: int) -> np.ndarray:
     """float (rows * cols,): the exact remaining length to the goal from each
     cell over the allowed moves, with no turn limit and no legs (inf where the
