@@ -6,6 +6,7 @@ python-pathfinding's A* is the speed reference for `exact` when installed.
 
     python bench/planners.py [--seeds N] [--gen-seeds N] [--maps NAME ...] [--planners ...] [--quick]
     python bench/planners.py --ablation [--gen-seeds N]
+    python bench/planners.py --scale [--sizes 256,1024,4096] [--runs ...] [--timeout-s S] [--memory-gb G]
 
 Columns: success rate over all runs (seeds x problems), ants lost as a share
 of all ants flown, the median length of the successful paths, the median
@@ -408,6 +409,22 @@ def warm_up(names: list[str]) -> float:
     return first
 
 
+def add_scale_arguments(ap: argparse.ArgumentParser) -> None:
+    import scale
+
+    ap.add_argument(
+        "--scale", action="store_true", help="only the scale table: 256 to 4096 cells a side, against pyastar2d (bench/scale.py)"
+    )
+    scale.add_arguments(ap)
+
+
+def scale_table(args: argparse.Namespace) -> list[str]:
+    """Planners on large random maps, each run in its own process: time, peak memory, ratio to pyastar2d."""
+    import scale
+
+    return scale.from_arguments(args)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20, help="seeds per problem on the bundled and reference maps (default 20)")
@@ -420,7 +437,11 @@ def main(argv: list[str] | None = None) -> int:
         "--quick", action="store_true", help="3 seeds, 4 arena queries, 5 maps per concave size, 64x64 instead of 256x256"
     )
     ap.add_argument("--ablation", action="store_true", help="only the ablation table of the default colony")
+    add_scale_arguments(ap)
     args = ap.parse_args(argv)
+    if args.scale:
+        print("\n".join(scale_table(args)))
+        return 0
     seeds = 3 if args.quick and args.seeds == 20 else args.seeds
     gen_seeds = 2 if args.quick and args.gen_seeds == 5 else args.gen_seeds
     print(machine())

@@ -294,10 +294,18 @@ def cell_costs(moves: np.ndarray, rows: int, cols: int, goal_cell: int) -> np.nd
     goal cannot be reached). A lower bound under any stricter rules over the
     same moves, and consistent under every move, hence a heuristic for them.
     The same bucketed Dijkstra as ``backward_costs``, over cells."""
-    dr8 = np.array([0, -1, -1, -1, 0, 1, 1, 1])
-    dc8 = np.array([1, 1, 0, -1, -1, -1, 0, 1])
     step8 = np.array([1.0, SQRT2, 1.0, SQRT2, 1.0, SQRT2, 1.0, SQRT2])
+    offset = np.array([1, 1 - cols, -cols, -cols - 1, -1, cols - 1, cols, cols + 1])
     n_cells = rows * cols
+    # incoming[y] bit k: the move k into y from y - offset[k] is allowed. The
+    # backward search then needs no bounds checks nor divisions per cell.
+    incoming = np.zeros(n_cells, dtype=np.uint8)
+    for x in range(n_cells):
+        bits = moves[x]
+        if bits:
+            for k in range(8):
+                if (bits >> k) & 1:
+                    incoming[x + offset[k]] |= np.uint8(1 << k)
     dist = np.full(n_cells, np.inf)
     done = np.zeros(n_cells, dtype=np.bool_)
     stacks = np.empty((3, 1024), dtype=np.int64)
@@ -314,19 +322,17 @@ def cell_costs(moves: np.ndarray, rows: int, cols: int, goal_cell: int) -> np.nd
             if done[y]:
                 continue
             done[y] = True
-            r, c = y // cols, y % cols
+            dy = dist[y]
+            bits = incoming[y]
             for k in range(8):
-                pr, pc = r - dr8[k], c - dc8[k]
-                if pr < 0 or pr >= rows or pc < 0 or pc >= cols:
+                if not (bits >> k) & 1:
                     continue
-                x = pr * cols + pc
-                if done[x] or not (moves[x] >> k) & 1:
-                    continue
-                nd = dist[y] + step8[k]
-                if nd >= dist[x]:
+                x = y - offset[k]
+                nd = dy + step8[k]
+                if done[x] or nd >= dist[x]:
                     continue
                 dist[x] = nd
-                t = int(math.floor(nd)) % 3
+                t = int(nd) % 3
                 if sizes[t] == stacks.shape[1]:
                     stacks = _wider(stacks)
                 stacks[t, sizes[t]] = x
