@@ -10,7 +10,8 @@ a fresh process, so that its peak memory is its own: the table gives the
 planner call's wall and processor time (after the map is built, with the
 compiled code already loaded by a call on a tiny map, whose time is the
 "first call" column), and the growth of the process's peak resident set
-during the call (ru_maxrss after, less the resident set before). A run is
+during the call (the peak reset before the call through /proc/self/clear_refs,
+VmHWM after it less VmRSS before). A run is
 stopped past --timeout-s, or when it asks for more than --memory-gb of address
 space, and reported as such. pyastar2d (C++ A*) and python-pathfinding
 (pure-Python A*) have no turn limit, so they run on the same maps without one;
@@ -64,9 +65,19 @@ def random_map(n: int, seed: int = 0):
     return free
 
 
-def _rss_mb() -> float:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+def _status_mb(field: str) -> float:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith(field + ":"):
+                return int(line.split()[1]) / 1024
+    raise RuntimeError(f"no {field} in /proc/self/status")
+
+
+def _reset_peak() -> None:
+    # Linux: writing 5 to clear_refs resets the peak resident set (VmHWM) to
+    # the current one, so that the peak after the call is the call's own.
+    with open("/proc/self/clear_refs", "w") as f:
+        f.write("5")
 
 
 def _length(cells) -> float | None:
@@ -119,12 +130,13 @@ def run_one(name: str, n: int) -> dict:
             result = chosen(grid, start, goal, rules, params, np.random.default_rng(1))
             return result.length_cells if result.success else None
 
-    before = _rss_mb()
+    _reset_peak()
+    before = _status_mb("VmRSS")
     t0, c0 = time.perf_counter(), time.process_time()
     length = call()
     elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    return {"time_s": elapsed, "cpu_s": cpu, "peak_mb": max(0.0, peak - before), "length": length, "first_s": first_s}
+    peak = _status_mb("VmHWM")
+    return {"time_s": elapsed, "cpu_s": cpu, "peak_mb": peak - before, "length": length, "first_s": first_s}
 
 
 def measure(name: str, n: int, timeout_s: float, memory_gb: float) -> dict:

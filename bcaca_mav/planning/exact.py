@@ -3,11 +3,12 @@
 A* over (cell, heading, leg class) states, where a state's heading is that
 of the move that entered it, so the turn limit is a property of edges, and
 its leg class says which turns the current straight leg already has room for
-(see ``state_tables``). Without a turn limit or room rules the heading
-carries no information and the search runs over cells alone. The octile
-distance is the heuristic: admissible and consistent for 8-connected moves
-costing 1 and sqrt(2), whatever the rules. The search itself is compiled
-(planning/exact_kernel.py); this module turns the rules into its tables.
+(see ``state_tables``). Among paths of the shortest length it returns one
+with the fewest turns. The heuristic is the exact length without turn limit
+or legs, from one backward pass over the cells: admissible and consistent
+under any of the rules, since every path they allow is a plain path. The
+search itself is compiled (planning/exact_kernel.py); this module turns the
+rules into its tables.
 
 `cost_to_go` computes the same costs backwards from the goal for every state
 (a bucketed Dijkstra); colony planners use it to know, before any ant walks,
@@ -64,8 +65,7 @@ def _packed_moves(grid: GridMap, corner_cutting: bool, clearance_cells: float) -
 class StateTables:
     """What a move does to the search state beside the cell (see exact_kernel).
 
-    n_head: 1 when the heading carries no information (no turn limit, no legs,
-    any goal heading), else 9 (NO_HEADING before the first move). n_class: leg
+    n_head: 9, the headings and NO_HEADING before the first move. n_class: leg
     classes per heading. trans[head * n_class + cls, k]: the class after move k,
     -1 when the rules forbid it. next_head[k]: the head after move k.
     goal_ok[head * n_class + cls]: the goal may be reached in that state.
@@ -106,19 +106,9 @@ def state_tables(rules: MoveRules) -> StateTables:
     counting. Class 0 is the start (no step yet), where a vehicle without a
     takeoff run may turn on the spot."""
     table = allowed_turns(rules)
-    turn_limited = rules.max_turn_steps < 4
     if not rules.needs_room and rules.goal_headings is None:
-        if not turn_limited:
-            return StateTables(
-                1,
-                1,
-                np.zeros((1, 8), dtype=np.int64),
-                np.zeros(8, dtype=np.int64),
-                np.ones(1, dtype=np.bool_),
-                np.full((1, 1), -1, dtype=np.int64),
-                0,
-                0,
-            )
+        # Even without a turn limit the heading is kept: among paths of one
+        # length the search prefers the one with the fewest turns.
         return StateTables(
             9,
             1,

@@ -12,7 +12,7 @@ States are stored by tiles of 8 x 8 cells, allocated when the search first
 reaches a tile, not in arrays over the whole state space: a 4096 x 4096 map
 with a turn limit and leg classes has billions of states, and A*, guided by
 the exact length without turn limit or legs (``cell_costs``), reaches a band
-around the path. Memory grows with the area searched (12 bytes a state of a
+around the path. Memory grows with the area searched (16 bytes a state of a
 reached tile, plus the heap), not with the map; the states of neighbouring
 cells share cache lines.
 
@@ -30,44 +30,52 @@ import numpy as np
 SQRT2 = math.sqrt(2.0)
 
 
-@numba.njit(cache=True, error_model="numpy")
-def _before(f1: float, g1: float, f2: float, g2: float) -> bool:
-    # Lower f first; among equal f the deeper state, which A* on a grid with
-    # many equal-f states reaches the goal through without widening.
-    return f1 < f2 or (f1 == f2 and g1 > g2)
+_TOL = 1e-9  # lengths are a + b sqrt 2: distinct ones differ by far more than their rounding
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _heap_push(hf, hg, hs, n, f, g, s) -> None:
-    """Adds (f, g, s) to a heap of n entries; the arrays hold at least n + 1."""
+def _before(f1: float, t1: int, g1: float, f2: float, t2: int, g2: float) -> bool:
+    # Lower f first, then fewer turns; among equal (f, turns) the deeper
+    # state, which A* on a grid with many equal-f states reaches the goal
+    # through without widening.
+    if f1 < f2 - _TOL:
+        return True
+    if f1 > f2 + _TOL:
+        return False
+    return t1 < t2 or (t1 == t2 and g1 > g2)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _heap_push(hf, ht, hg, hs, n, f, t, g, s) -> None:
+    """Adds (f, t, g, s) to a heap of n entries; the arrays hold at least n + 1."""
     i = n
     while i > 0:
         up = (i - 1) >> 1
-        if not _before(f, g, hf[up], hg[up]):
+        if not _before(f, t, g, hf[up], ht[up], hg[up]):
             break
-        hf[i], hg[i], hs[i] = hf[up], hg[up], hs[up]
+        hf[i], ht[i], hg[i], hs[i] = hf[up], ht[up], hg[up], hs[up]
         i = up
-    hf[i], hg[i], hs[i] = f, g, s
+    hf[i], ht[i], hg[i], hs[i] = f, t, g, s
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _heap_pop(hf, hg, hs, n):
-    """Removes the top (returned by the caller beforehand) from a heap of n entries."""
+def _heap_pop(hf, ht, hg, hs, n):
+    """Removes the top (read by the caller beforehand) from a heap of n entries."""
     n -= 1
-    f, g, s = hf[n], hg[n], hs[n]
+    f, t, g, s = hf[n], ht[n], hg[n], hs[n]
     i = 0
     while True:
         child = 2 * i + 1
         if child >= n:
             break
-        if child + 1 < n and _before(hf[child + 1], hg[child + 1], hf[child], hg[child]):
+        if child + 1 < n and _before(hf[child + 1], ht[child + 1], hg[child + 1], hf[child], ht[child], hg[child]):
             child += 1
-        if not _before(hf[child], hg[child], f, g):
+        if not _before(hf[child], ht[child], hg[child], f, t, g):
             break
-        hf[i], hg[i], hs[i] = hf[child], hg[child], hs[child]
+        hf[i], ht[i], hg[i], hs[i] = hf[child], ht[child], hg[child], hs[child]
         i = child
     if n > 0:
-        hf[i], hg[i], hs[i] = f, g, s
+        hf[i], ht[i], hg[i], hs[i] = f, t, g, s
     return n
 
 
@@ -76,12 +84,18 @@ _TILE = 1 << _TILE_BITS
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _dominated(g, base, better, hc, length) -> bool:
+def _no_better(g, turns, at, length, n_turns) -> bool:
+    """Whether (length, n_turns) does not improve on the state stored at ``at``."""
+    return length > g[at] - _TOL and (length > g[at] + _TOL or n_turns >= turns[at])
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _dominated(g, turns, base, better, hc, length, n_turns) -> bool:
     for j in range(better.shape[1]):
         other = better[hc, j]
         if other < 0:
             return False
-        if g[base + other] <= length:
+        if _no_better(g, turns, base + other, length, n_turns):
             return True
     return False
 
@@ -129,8 +143,10 @@ def astar(
     block = _TILE * _TILE * per_cell
     n_blocks = 0
     g = np.full(16 * block, np.inf)
+    turns = np.zeros(16 * block, dtype=np.int32)
     back = np.empty(16 * block, dtype=np.int32)
     hf = np.empty(1 << 12, dtype=np.float64)
+    ht = np.empty(1 << 12, dtype=np.int64)
     hg = np.empty(1 << 12, dtype=np.float64)
     hs = np.empty(1 << 12, dtype=np.int64)
     touched = 0
@@ -143,24 +159,25 @@ def astar(
     g[base + start_state - cell * per_cell] = 0.0
     back[base + start_state - cell * per_cell] = -1
     touched = 1
-    _heap_push(hf, hg, hs, 0, to_go[cell], 0.0, start_state)
+    _heap_push(hf, ht, hg, hs, 0, to_go[cell], 0, 0.0, start_state)
     n = 1
     end = -1
     while n > 0:
-        gs, state = hg[0], hs[0]
-        n = _heap_pop(hf, hg, hs, n)
+        ts, gs, state = ht[0], hg[0], hs[0]
+        n = _heap_pop(hf, ht, hg, hs, n)
         cell = state // per_cell
         hc = state - cell * per_cell
         r, c = cell // cols, cell % cols
         base = tile_block[(r >> _TILE_BITS) * tiles_c + (c >> _TILE_BITS)] * block
         base += (((r & (_TILE - 1)) << _TILE_BITS) | (c & (_TILE - 1))) * per_cell
-        if gs > g[base + hc]:
+        if gs != g[base + hc] or ts != turns[base + hc]:
             continue  # a stale entry: the state was reached more cheaply since
-        if _dominated(g, base, better, hc, gs):
+        if _dominated(g, turns, base, better, hc, gs, ts):
             continue
         if cell == goal_cell and goal_ok[hc]:
             end = state
             break
+        head = hc // n_class
         bitset = moves[cell]
         for k in range(8):
             if not (bitset >> k) & 1:
@@ -177,25 +194,29 @@ def astar(
             if tile_block[tile] < 0:
                 if (n_blocks + 1) * block > g.size:
                     g = np.concatenate((g, np.full(g.size, np.inf)))
+                    turns = np.concatenate((turns, np.zeros(turns.size, dtype=np.int32)))
                     back = np.concatenate((back, np.empty(back.size, dtype=np.int32)))
                 tile_block[tile] = n_blocks
                 n_blocks += 1
             nbase = tile_block[tile] * block + (((nr & (_TILE - 1)) << _TILE_BITS) | (nc & (_TILE - 1))) * per_cell
             nhc = next_head[k] * n_class + cls
             ng = gs + step8[k]
-            if ng >= g[nbase + nhc] - 1e-12 or _dominated(g, nbase, better, nhc, ng):
+            nt = ts + (1 if head < 8 and k != head else 0)
+            if _no_better(g, turns, nbase + nhc, ng, nt) or _dominated(g, turns, nbase, better, nhc, ng, nt):
                 continue
             if g[nbase + nhc] == np.inf:
                 touched += 1
             g[nbase + nhc] = ng
+            turns[nbase + nhc] = nt
             back[nbase + nhc] = k * per_cell + hc
             if n == hf.size:
                 hf = np.concatenate((hf, np.empty(n, dtype=np.float64)))
+                ht = np.concatenate((ht, np.empty(n, dtype=np.int64)))
                 hg = np.concatenate((hg, np.empty(n, dtype=np.float64)))
                 hs = np.concatenate((hs, np.empty(n, dtype=np.int64)))
-            _heap_push(hf, hg, hs, n, ng + hn, ng, ncell * per_cell + nhc)
+            _heap_push(hf, ht, hg, hs, n, ng + hn, nt, ng, ncell * per_cell + nhc)
             n += 1
-    storage = n_blocks * block * 12 + hf.size * 24
+    storage = n_blocks * block * 16 + hf.size * 32
     if end < 0:
         return np.empty(0, dtype=np.int64), np.inf, touched, storage
     cells = []

@@ -12,13 +12,23 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from bcaca_mav.config import load_mission
 from bcaca_mav.errors import ConfigError, NoPathError
 from bcaca_mav.grid import GridMap, from_rows, load_movingai
-from bcaca_mav.planning.exact import cost_to_go, plan_exact, shortest_path
-from bcaca_mav.planning.moves import DIRECTIONS, NO_HEADING, MoveRules, move_mask, path_length, path_violation
+from bcaca_mav.planning.exact import cost_to_go, octile, plan_exact, shortest_path
+from bcaca_mav.planning.moves import (
+    DIRECTIONS,
+    NO_HEADING,
+    MoveRules,
+    allowed_turns,
+    move_mask,
+    path_length,
+    path_turns,
+    path_violation,
+)
 
 from . import exact_reference
-from .support import BUNDLED_MAPS, DATA, picture, read_scen
+from .support import BUNDLED_MAPS, DATA, REPO, picture, read_scen
 
 ARENA = load_movingai(DATA / "arena.map")
 ARENA_QUERIES = read_scen(DATA / "arena.map.scen")
@@ -254,3 +264,54 @@ def test_a_large_map_with_turn_room_is_planned_within_a_generous_budget():
     path, length = shortest_path(grid, (0, 0), (511, 511), rules)
     assert time.process_time() - t0 < 10.0
     assert path_violation(grid, path, rules) is None and length >= 511 * math.sqrt(2)
+
+
+def fewest_turns(grid, start, goal, rules, length) -> int:
+    """The fewest turns of a path of ``length`` that keeps the rules, by brute force."""
+    table = allowed_turns(rules)
+    mask = move_mask(grid, rules)
+    best = math.inf
+    path = [start]
+
+    def walk(heading: int, g: float) -> None:
+        nonlocal best
+        if path[-1] == goal and abs(g - length) < 1e-9 and path_violation(grid, path, rules) is None:
+            best = min(best, path_turns(path, rules.start_heading)[0])
+        for k, (dr, dc) in enumerate(DIRECTIONS):
+            cell = path[-1]
+            if not mask[cell[0], cell[1], k] or not table[heading, k]:
+                continue
+            nxt = (cell[0] + dr, cell[1] + dc)
+            ng = g + math.hypot(dr, dc)
+            if ng + octile(nxt, goal) > length + 1e-9:
+                continue
+            path.append(nxt)
+            walk(k, ng)
+            path.pop()
+
+    walk(NO_HEADING if rules.start_heading is None else rules.start_heading, 0.0)
+    return best
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(rule_cases(max_side=5))
+def test_among_shortest_paths_the_one_with_fewest_turns(case):
+    grid, start, goal, rules = case
+    try:
+        path, length = shortest_path(grid, start, goal, rules)
+    except NoPathError:
+        return
+    if length > 6.0:
+        return  # the brute force stays small
+    assert path_turns(path, rules.start_heading)[0] == fewest_turns(grid, start, goal, rules, length), picture(
+        grid, start, goal, path=path
+    )
+
+
+def test_paper_concave_is_planned_with_two_turns():
+    # The bundled mission: 33.90 cells either way, but the pure-Python search
+    # took a path with 4 turns where one with 2 exists.
+    config = load_mission(REPO / "missions" / "paper_concave.yaml")
+    path, length = shortest_path(config.grid, config.start, config.goal, config.rules)
+    assert length == pytest.approx(33.8995, abs=1e-4)
+    assert path_turns(path, config.rules.start_heading)[0] == 2
