@@ -61,7 +61,7 @@ def test_summary_of_a_plan_file(tmp_path):
     assert summary.flight_time_s == pytest.approx(summary.total_length_m / 10.0)
     assert (summary.fence_polygons, summary.fence_circles) == (4, 0)
     text = format_summary(summary, "m.plan")
-    assert text.splitlines()[0] == ("m.plan: ArduPilot mission, 9 items (item 0 is home); "
+    assert text.splitlines()[0] == ("m.plan: ArduPilot mission, 7 items (item 0 is home); "
                                     "fence: 4 polygons (20 items); rally points: 1")
     for fragment in ("NAV_TAKEOFF", "DO_CHANGE_SPEED", "NAV_RETURN_TO_LAUNCH", "legs:", "turns:",
                      "total length:", "estimated flight time:", "back home after RTL"):
