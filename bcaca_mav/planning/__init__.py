@@ -25,18 +25,12 @@ def planners() -> dict[str, Planner]:
     from bcaca_mav.planning.colony import plan_bcaca
     from bcaca_mav.planning.exact import plan_exact
 
-    return {
-        "bcaca": plan_bcaca,
-        "bcaca-guided": plan_bcaca_guided,
-        "bcaca-paper": plan_bcaca_paper,
-        "aca": plan_aca,
-        "exact": plan_exact,
-    }
+    return {"bcaca": plan_bcaca, "bcaca-guided": plan_bcaca_guided, "bcaca-paper": plan_bcaca_paper,
+            "aca": plan_aca, "exact": plan_exact}
 
 
-def plan(
-    name: str, grid: GridMap, start: Cell, goal: Cell, rules: MoveRules, params: object, rng: np.random.Generator
-) -> PlanResult:
+def plan(name: str, grid: GridMap, start: Cell, goal: Cell, rules: MoveRules,
+         params: object, rng: np.random.Generator) -> PlanResult:
     return planners()[name](grid, start, goal, rules, params, rng)
 
 

@@ -102,9 +102,8 @@ class _Round:
     trapped: np.ndarray | None = None  # the lost ant that walked longest (the paper's Fig. 4)
 
 
-def _walk(
-    board: _Board, weight: np.ndarray, start: int, goal: int, h0: int, params: AcaParams, rng: np.random.Generator
-) -> _Round:
+def _walk(board: _Board, weight: np.ndarray, start: int, goal: int, h0: int,
+          params: AcaParams, rng: np.random.Generator) -> _Round:
     """Send ``params.ants`` ants out at once; weight (cells,) from _cell_weights."""
     m, n_cells = params.ants, board.target.shape[0]
     trail = np.empty((m, params.max_moves + 1), dtype=np.int64)
@@ -152,31 +151,23 @@ def _walk(
     if lost.size:
         a = lost[np.argmax(n_moves[lost])]
         trapped = trail[a, : n_moves[a] + 1].copy()
-    return _Round(
-        paths=tuple(trail[a, : n_moves[a] + 1].copy() for a in done),
-        lengths=tuple(float(length[a]) for a in done),
-        lost=m - done.size,
-        trapped=trapped,
-    )
+    return _Round(paths=tuple(trail[a, : n_moves[a] + 1].copy() for a in done),
+                  lengths=tuple(float(length[a]) for a in done), lost=m - done.size, trapped=trapped)
 
 
 def _check(grid: GridMap, start: Cell, goal: Cell, params: AcaParams) -> None:
     check_endpoints(grid, start, goal)
     if params.ants < 1 or params.rounds < 1 or params.max_moves < 1:
-        raise ConfigError(f"aca: ants, rounds and max_moves must be >= 1, got {params.ants}, {params.rounds}, {params.max_moves}")
+        raise ConfigError(f"aca: ants, rounds and max_moves must be >= 1, got "
+                          f"{params.ants}, {params.rounds}, {params.max_moves}")
     # rho = 1 would leave tau = 0 off the deposited cells, and 0^alpha is no weight.
     if not 0.0 < params.rho < 1.0:
         raise ConfigError(f"aca: rho must be in (0, 1), got {params.rho}")
 
 
-def plan_aca(
-    grid: GridMap,
-    start: Cell,
-    goal: Cell,
-    rules: MoveRules,
-    params: AcaParams | None = None,
-    rng: np.random.Generator | None = None,
-) -> PlanResult:
+def plan_aca(grid: GridMap, start: Cell, goal: Cell, rules: MoveRules,
+             params: AcaParams | None = None,
+             rng: np.random.Generator | None = None) -> PlanResult:
     """Planner entry point (the shared signature). No ant arriving is not an
     error: the result then has success False and an empty path.
     ``extra["tau"]``: the pheromone (rows, cols) after the last round;
@@ -187,19 +178,11 @@ def plan_aca(
     rng = rng if rng is not None else np.random.default_rng()
     _check(grid, start, goal, params)
     if start == goal:
-        return PlanResult(
-            planner="aca",
-            success=True,
-            path=(start,),
-            length_cells=0.0,
-            turns=0,
-            max_turn_deg=0,
-            ants_lost_per_round=(0,) * params.rounds,
-            best_length_per_round=(0.0,) * params.rounds,
-            time_s=time.perf_counter() - t0,
-            ants_per_round=params.ants,
-            colony_best_length_cells=0.0,
-        )
+        return PlanResult(planner="aca", success=True, path=(start,), length_cells=0.0,
+                          turns=0, max_turn_deg=0, ants_lost_per_round=(0,) * params.rounds,
+                          best_length_per_round=(0.0,) * params.rounds,
+                          time_s=time.perf_counter() - t0, ants_per_round=params.ants,
+                          colony_best_length_cells=0.0)
     board = _board(grid, goal, rules, params.beta)
     cols = board.cols
     s, g = start[0] * cols + start[1], goal[0] * cols + goal[1]
@@ -221,34 +204,15 @@ def plan_aca(
             trapped = tuple((int(i) // cols, int(i) % cols) for i in outcome.trapped)
         lost_per_round.append(outcome.lost)
         best_per_round.append(best_len)
-    record = dict(
-        ants_lost_per_round=tuple(lost_per_round),
-        best_length_per_round=tuple(best_per_round),
-        ants_per_round=params.ants,
-        extra={"tau": tau.reshape(grid.shape), "trapped_trajectory": trapped},
-    )
+    record = dict(ants_lost_per_round=tuple(lost_per_round),
+                  best_length_per_round=tuple(best_per_round), ants_per_round=params.ants,
+                  extra={"tau": tau.reshape(grid.shape), "trapped_trajectory": trapped})
     if best_path is None:
-        return PlanResult(
-            planner="aca",
-            success=False,
-            path=(),
-            length_cells=math.inf,
-            turns=0,
-            max_turn_deg=0,
-            time_s=time.perf_counter() - t0,
-            colony_best_length_cells=math.inf,
-            **record,
-        )
+        return PlanResult(planner="aca", success=False, path=(), length_cells=math.inf,
+                          turns=0, max_turn_deg=0, time_s=time.perf_counter() - t0,
+                          colony_best_length_cells=math.inf, **record)
     path = tuple((int(i) // cols, int(i) % cols) for i in best_path)
     turns, max_turn = path_turns(path, rules.start_heading)
-    return PlanResult(
-        planner="aca",
-        success=True,
-        path=path,
-        length_cells=best_len,
-        turns=turns,
-        max_turn_deg=max_turn,
-        time_s=time.perf_counter() - t0,
-        colony_best_length_cells=best_len,
-        **record,
-    )
+    return PlanResult(planner="aca", success=True, path=path, length_cells=best_len,
+                      turns=turns, max_turn_deg=max_turn, time_s=time.perf_counter() - t0,
+                      colony_best_length_cells=best_len, **record)

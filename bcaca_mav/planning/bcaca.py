@@ -76,7 +76,8 @@ PHEROMONE_RANGE = 20.0
 class _Colony:
     """One planner run's tables: candidates, likelihoods, pheromone."""
 
-    def __init__(self, grid: GridMap, start: Cell, goal: Cell, rules: MoveRules, params: BcacaParams, rng: np.random.Generator):
+    def __init__(self, grid: GridMap, start: Cell, goal: Cell, rules: MoveRules,
+                 params: BcacaParams, rng: np.random.Generator):
         self.grid, self.start, self.goal = grid, start, goal
         self.rules, self.params, self.rng = rules, params, rng
         self.paper = params.mode == "paper"
@@ -113,7 +114,7 @@ class _Colony:
             rr_, cc_ = np.mgrid[0:rows, 0:cols]
             f1_cell = 1.0 / np.maximum(np.hypot(rr_ - goal[0], cc_ - goal[1]), 1e-12)  # eq. 6
             f1 = shift_to_move(np.repeat(f1_cell[:, :, None], 8, axis=2), 0.0)
-            f = (a1 * f1 + a2 * f2 + a3 * f3)[:, :, None, :] * candidates  # eq. 9
+            f = (a1 * f1 + a2 * f2 + a3 * f3)[:, :, None, :] * candidates              # eq. 9
         else:
             # Guided mode: a relative goal term. 1/dist(W, End) differs by a
             # few percent between neighbours and ignores obstacles, so it
@@ -124,8 +125,8 @@ class _Colony:
             # Dead states are no candidates anyway; finite stand-ins keep inf - inf
             # out, and regret >= 0 for every move within the turn limit, so the
             # clip only touches moves the candidates mask drops.
-            through = STEP_LENGTH + np.where(np.isfinite(next_ctg), next_ctg, 1e9)  # (rows, cols, 8)
-            here = np.where(np.isfinite(self.ctg), self.ctg, 0.0)  # (rows, cols, 9)
+            through = STEP_LENGTH + np.where(np.isfinite(next_ctg), next_ctg, 1e9)    # (rows, cols, 8)
+            here = np.where(np.isfinite(self.ctg), self.ctg, 0.0)                     # (rows, cols, 9)
             regret = np.maximum(through[:, :, None, :] - here[:, :, :, None], 0.0)
             # f1 ** a1 of the geometric mean below, folded into the exponent.
             f1_weighted = np.exp(regret * (-a1 / GOAL_TEMPERATURE_CELLS))
@@ -134,7 +135,7 @@ class _Colony:
             # candidate gets f >= a2 + a3 and the goal term can at most
             # change odds 1.5:1: ants random-walk. As a product each term
             # can veto a move and the obstacle terms still shape the choice.
-            obstacle = (f2**a2) * (f3**a3)
+            obstacle = (f2 ** a2) * (f3 ** a3)
             f = f1_weighted * (obstacle[:, :, None, :] * candidates)
         f = f.reshape(n, 8)
         # An ant next to the goal enters it: f1 = 1/dist is infinite there.
@@ -146,7 +147,7 @@ class _Colony:
                 f[states, k] = 1.0
         total = f.sum(axis=1, keepdims=True)
         likelihood = np.ones((n + 3, 8))  # the absorbing states' rows are never used
-        np.divide(f, total, out=likelihood[:n], where=total > 0)  # eq. 10
+        np.divide(f, total, out=likelihood[:n], where=total > 0)                          # eq. 10
         likelihood[:n][total[:, 0] <= 0] = 0.0
         self.likelihood = likelihood
         self.tau = np.ones((rows, cols))
@@ -191,7 +192,8 @@ class _Colony:
                     nxt[states, k] = np.where(possible[states, k], absorbing, stuck)
         absorbing_rows = np.repeat(np.array([[arrived], [back], [stuck]], dtype=np.int32), 8, axis=1)
         np.clip(target, 0, rows * cols - 1, out=target)
-        return (np.vstack([nxt, absorbing_rows]), np.vstack([target, np.zeros((3, 8), dtype=np.int32)]))
+        return (np.vstack([nxt, absorbing_rows]),
+                np.vstack([target, np.zeros((3, 8), dtype=np.int32)]))
 
     def run_round(self) -> tuple[list[Cell] | None, float, int, list[Cell] | None]:
         """Fly the m ants of one round together. Returns the round's best path
@@ -307,59 +309,37 @@ def corridor_search(grid: GridMap, path: list[Cell], rules: MoveRules, width: in
     return better if length < path_length(path) - 1e-9 else path
 
 
-def plan_bcaca_paper(
-    grid: GridMap,
-    start: Cell,
-    goal: Cell,
-    rules: MoveRules,
-    params: BcacaParams | None = None,
-    rng: np.random.Generator | None = None,
-) -> PlanResult:
+def plan_bcaca_paper(grid: GridMap, start: Cell, goal: Cell, rules: MoveRules,
+                     params: BcacaParams | None = None, rng: np.random.Generator | None = None) -> PlanResult:
     """The paper's algorithm as written (planner ``bcaca-paper``). Never raises
     for a missing path: its failures are the point."""
     params = replace(params or BcacaParams(), mode="paper", local_search=False)
     return _plan(grid, start, goal, rules, params, rng)
 
 
-def plan_bcaca_guided(
-    grid: GridMap,
-    start: Cell,
-    goal: Cell,
-    rules: MoveRules,
-    params: BcacaParams | None = None,
-    rng: np.random.Generator | None = None,
-) -> PlanResult:
+def plan_bcaca_guided(grid: GridMap, start: Cell, goal: Cell, rules: MoveRules,
+                      params: BcacaParams | None = None, rng: np.random.Generator | None = None) -> PlanResult:
     """The oracle-guided colony (planner ``bcaca-guided``); raises NoPathError."""
     params = replace(params or BcacaParams(), mode="guided")
     return _plan(grid, start, goal, rules, params, rng)
 
 
-def _plan(
-    grid: GridMap, start: Cell, goal: Cell, rules: MoveRules, params: BcacaParams, rng: np.random.Generator | None
-) -> PlanResult:
+def _plan(grid: GridMap, start: Cell, goal: Cell, rules: MoveRules,
+          params: BcacaParams, rng: np.random.Generator | None) -> PlanResult:
     t0 = time.perf_counter()
     rng = rng if rng is not None else np.random.default_rng()
     check_endpoints(grid, start, goal)
     if start == goal:
-        return PlanResult(
-            planner="bcaca-paper" if params.mode == "paper" else "bcaca-guided",
-            success=True,
-            path=(start,),
-            length_cells=0.0,
-            turns=0,
-            max_turn_deg=0,
-            time_s=time.perf_counter() - t0,
-            ants_per_round=params.ants,
-            colony_best_length_cells=0.0,
-        )
+        return PlanResult(planner="bcaca-paper" if params.mode == "paper" else "bcaca-guided", success=True,
+                          path=(start,), length_cells=0.0, turns=0, max_turn_deg=0,
+                          time_s=time.perf_counter() - t0, ants_per_round=params.ants,
+                          colony_best_length_cells=0.0)
     colony = _Colony(grid, start, goal, rules, params, rng)
     name = "bcaca-paper" if colony.paper else "bcaca-guided"
     h0 = NO_HEADING if rules.start_heading is None else rules.start_heading
     if colony.ctg is not None and not np.isfinite(colony.ctg[start[0], start[1], h0]):
-        raise NoPathError(
-            f"no path from {start} to {goal} with turns of at most "
-            f"{rules.max_turn_deg} degrees{'' if rules.corner_cutting else ' and no corner cutting'}"
-        )
+        raise NoPathError(f"no path from {start} to {goal} with turns of at most "
+                          f"{rules.max_turn_deg} degrees{'' if rules.corner_cutting else ' and no corner cutting'}")
     lost_per_round: list[int] = []
     best_per_round: list[float] = []
     trapped_example = None
@@ -377,32 +357,15 @@ def _plan(
     if final is not None and not colony.paper and params.local_search:
         final = corridor_search(grid, final, rules)
     if final is None:
-        return PlanResult(
-            planner=name,
-            success=False,
-            path=(),
-            length_cells=math.inf,
-            turns=0,
-            max_turn_deg=0,
-            ants_lost_per_round=tuple(lost_per_round),
-            best_length_per_round=tuple(best_per_round),
-            time_s=time.perf_counter() - t0,
-            ants_per_round=params.ants,
-            colony_best_length_cells=math.inf,
-            extra={"trapped_trajectory": trapped_example},
-        )
+        return PlanResult(planner=name, success=False, path=(), length_cells=math.inf, turns=0,
+                          max_turn_deg=0, ants_lost_per_round=tuple(lost_per_round),
+                          best_length_per_round=tuple(best_per_round),
+                          time_s=time.perf_counter() - t0, ants_per_round=params.ants,
+                          colony_best_length_cells=math.inf,
+                          extra={"trapped_trajectory": trapped_example})
     turns, max_turn = path_turns(final, rules.start_heading)
-    return PlanResult(
-        planner=name,
-        success=True,
-        path=tuple(final),
-        length_cells=path_length(final),
-        turns=turns,
-        max_turn_deg=max_turn,
-        ants_lost_per_round=tuple(lost_per_round),
-        best_length_per_round=tuple(best_per_round),
-        time_s=time.perf_counter() - t0,
-        ants_per_round=params.ants,
-        colony_best_length_cells=ants_best,
-        extra={"trapped_trajectory": trapped_example},
-    )
+    return PlanResult(planner=name, success=True, path=tuple(final), length_cells=path_length(final),
+                      turns=turns, max_turn_deg=max_turn, ants_lost_per_round=tuple(lost_per_round),
+                      best_length_per_round=tuple(best_per_round), time_s=time.perf_counter() - t0,
+                      ants_per_round=params.ants, colony_best_length_cells=ants_best,
+                      extra={"trapped_trajectory": trapped_example})

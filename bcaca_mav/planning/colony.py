@@ -469,7 +469,6 @@ def plan_bcaca(
             break
     learned = int(np.count_nonzero(memory.cell_to_go > initial + 1e-9))
     extra = {"trapped_trajectory": trapped, "learned_cells": learned}
-
     def failed() -> PlanResult:
         return PlanResult(
             planner="bcaca",

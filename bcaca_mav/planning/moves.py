@@ -20,14 +20,7 @@ from bcaca_mav.errors import ConfigError
 from bcaca_mav.grid import Cell, GridMap
 
 DIRECTIONS: tuple[tuple[int, int], ...] = (
-    (0, 1),
-    (-1, 1),
-    (-1, 0),
-    (-1, -1),
-    (0, -1),
-    (1, -1),
-    (1, 0),
-    (1, 1),
+    (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1), (1, 0), (1, 1),
 )
 DIR_ROW = np.array([d[0] for d in DIRECTIONS], dtype=np.int64)
 DIR_COL = np.array([d[1] for d in DIRECTIONS], dtype=np.int64)
@@ -69,20 +62,16 @@ class MoveRules:
         if self.start_heading is not None and self.start_heading not in range(8):
             raise ConfigError(f"start_heading must be a heading index 0..7 (E, NE, ... SE), got {self.start_heading!r}")
         if self.turn_room_cells is not None and (len(self.turn_room_cells) != 4 or min(self.turn_room_cells) < 0):
-            raise ConfigError(
-                f"turn_room_cells must be four lengths >= 0 (45, 90, 135, 180 degrees), got {self.turn_room_cells!r}"
-            )
+            raise ConfigError(f"turn_room_cells must be four lengths >= 0 (45, 90, 135, 180 degrees), "
+                              f"got {self.turn_room_cells!r}")
         if self.start_room_cells < 0 or self.goal_room_cells < 0 or self.clearance_cells < 0:
             raise ConfigError("start_room_cells, goal_room_cells and clearance_cells must be >= 0")
 
     @property
     def needs_room(self) -> bool:
         """Whether legs have a minimum length (the search then tracks how long the current leg is)."""
-        return (
-            (self.turn_room_cells is not None and max(self.turn_room_cells) > 0)
-            or self.start_room_cells > 0
-            or self.goal_room_cells > 0
-        )
+        return (self.turn_room_cells is not None and max(self.turn_room_cells) > 0) \
+            or self.start_room_cells > 0 or self.goal_room_cells > 0
 
     def room(self, turn: int) -> float:
         """The leg a turn of ``turn`` 45-degree steps (0..4) needs on each side, in cells."""
@@ -99,7 +88,8 @@ def check_endpoints(grid: GridMap, start: Cell, goal: Cell) -> None:
     """ConfigError unless start and goal are free cells inside the map."""
     for name, cell in (("start", start), ("goal", goal)):
         if not grid.in_bounds(cell):
-            raise ConfigError(f"{name} {tuple(cell)} is outside the map (rows 0..{grid.rows - 1}, cols 0..{grid.cols - 1})")
+            raise ConfigError(f"{name} {tuple(cell)} is outside the map (rows 0..{grid.rows - 1}, "
+                              f"cols 0..{grid.cols - 1})")
         if not grid.free[cell]:
             raise ConfigError(f"{name} {tuple(cell)} is on an obstacle")
 
@@ -130,7 +120,7 @@ def move_mask(grid: GridMap, rules: MoveRules) -> np.ndarray:
     mask = np.zeros((rows, cols, 8), dtype=bool)
 
     def shifted(dr: int, dc: int) -> np.ndarray:
-        return padded[1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols]
+        return padded[1 + dr: 1 + dr + rows, 1 + dc: 1 + dc + cols]
 
     for k, (dr, dc) in enumerate(DIRECTIONS):
         ok = free & shifted(dr, dc)
@@ -149,7 +139,7 @@ def clear_points(free: np.ndarray, margin_cells: float, d_row: float, d_col: flo
     rows, cols = free.shape
     reach = int(math.ceil(margin_cells + 1))
     padded = np.ones((rows + 2 * reach, cols + 2 * reach), dtype=bool)  # outside: obstacle
-    padded[reach : reach + rows, reach : reach + cols] = ~free
+    padded[reach:reach + rows, reach:reach + cols] = ~free
     near = np.zeros((rows, cols), dtype=bool)
     for i in range(-reach, reach + 1):
         for j in range(-reach, reach + 1):
@@ -157,7 +147,7 @@ def clear_points(free: np.ndarray, margin_cells: float, d_row: float, d_col: flo
             gap_r = max(abs(i - d_row) - 0.5, 0.0)
             gap_c = max(abs(j - d_col) - 0.5, 0.0)
             if math.hypot(gap_r, gap_c) < margin_cells - 1e-9:
-                near |= padded[reach + i : reach + i + rows, reach + j : reach + j + cols]
+                near |= padded[reach + i: reach + i + rows, reach + j: reach + j + cols]
     return ~near
 
 
@@ -184,11 +174,8 @@ def ray_headings(free: np.ndarray, cell: Cell, length_cells: float, margin_cells
     n = max(1, int(math.ceil(length_cells * 4)))
     for h, (dr, dc) in enumerate(DIRECTIONS):
         ur, uc = dr / math.hypot(dr, dc), dc / math.hypot(dr, dc)
-        if all(
-            point_clearance(free, cell[0] + ur * length_cells * i / n, cell[1] + uc * length_cells * i / n, margin_cells + 1)
-            >= margin_cells
-            for i in range(n + 1)
-        ):
+        if all(point_clearance(free, cell[0] + ur * length_cells * i / n, cell[1] + uc * length_cells * i / n,
+                               margin_cells + 1) >= margin_cells for i in range(n + 1)):
             ok.add(h)
     return frozenset(ok)
 
@@ -204,14 +191,14 @@ def clearance_move_mask(free: np.ndarray, margin_cells: float) -> np.ndarray:
     padded[1:-1, 1:-1] = centre
     mask = np.zeros((rows, cols, 8), dtype=bool)
     for k, (dr, dc) in enumerate(DIRECTIONS):
-        end = padded[1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols]
+        end = padded[1 + dr: 1 + dr + rows, 1 + dc: 1 + dc + cols]
         # The middle of the move from (r, c) is (r + dr/2, c + dc/2): a half point of
         # the cell min(r, r + dr), min(c, c + dc).
         mid = halves[(0.5 if dr else 0.0, 0.5 if dc else 0.0)]
         pm = np.zeros((rows + 2, cols + 2), dtype=bool)
         pm[1:-1, 1:-1] = mid
         sr, sc = (-1 if dr < 0 else 0), (-1 if dc < 0 else 0)
-        mid_here = pm[1 + sr : 1 + sr + rows, 1 + sc : 1 + sc + cols]
+        mid_here = pm[1 + sr: 1 + sr + rows, 1 + sc: 1 + sc + cols]
         mask[:, :, k] = centre & end & mid_here
     return mask
 
@@ -272,10 +259,8 @@ def leg_room_violation(path: Sequence[Cell], rules: MoveRules) -> str | None:
     if not headings:
         return None
     if rules.goal_headings is not None and headings[-1] not in rules.goal_headings:
-        return (
-            f"arrives at the goal heading {HEADING_NAMES[headings[-1]]}, allowed "
-            f"{' '.join(HEADING_NAMES[h] for h in sorted(rules.goal_headings))}"
-        )
+        return f"arrives at the goal heading {HEADING_NAMES[headings[-1]]}, allowed " \
+               f"{' '.join(HEADING_NAMES[h] for h in sorted(rules.goal_headings))}"
     prev_need = rules.start_room_cells
     first_turn = 0 if rules.start_heading is None else turn_steps(rules.start_heading, headings[0])
     if first_turn and rules.start_room_cells > 0:
