@@ -1,7 +1,7 @@
 # A fixed-wing mission into a walled landing field: 50 m cells (1.5 x 1.2 km),
 # a runway at the start heading east, a field in the north-east closed by tree
-# lines on every side but a gap in the west. It cruises at 70 m: no straight
-# final approach of 800 m (5 deg from 70 m) fits inside the field, so the plane
+# lines on every side but a gap in the west. It cruises at 120 m: no straight
+# final approach of 1370 m (5 deg from 120 m) fits inside the field, so the plane
 # lands by a loiter-down: DO_LAND_START, NAV_LOITER_TO_ALT on an 80 m circle
 # (WP_LOITER_RAD) tangent to the final leg, down to 10 m, then NAV_LAND 114 m on.
 map:
@@ -44,7 +44,7 @@ geo:
 vehicle:
   firmware: ardupilot
   type: plane
-  cruise_alt_m: 70.0
+  cruise_alt_m: 120.0
   takeoff_alt_m: 40.0
   clearance_margin_m: 20.0
   end_action: LAND

@@ -167,8 +167,8 @@ class L1Flight:
         name: str,
     ) -> None:
         """NAV_LOITER_TO_ALT: along a -> centre until within 3 radii (ArduPlane's
-        crosstrack approach), then the loiter law; descend at ``sink_m_s`` once on
-        the circle; at the altitude (within 5 m) leave where the circle's course
+        crosstrack approach), then the loiter law; descend at ``sink_m_s`` from the
+        start of the item; once circling and at the altitude (within 5 m) leave where the circle's course
         points at ``exit_to`` within 10 degrees, 10 more per lap flown since
         (verify_loiter_to_alt, ModeLoiter::isHeadingLinedUp)."""
         cx, cy = centre
@@ -184,9 +184,12 @@ class L1Flight:
             else:
                 acc, on_circle = self._loiter_acc(cx, cy, radius_m, direction)
                 started = started or on_circle
+            # TECS aims at the item's altitude from the moment the item starts,
+            # so the plane sinks on the way to the circle too (the simulator does
+            # the same); a long approach can reach the altitude before circling.
+            step = sink_m_s * STEP_S
+            self.alt_m = max(alt_m, self.alt_m - step) if self.alt_m > alt_m else min(alt_m, self.alt_m + step)
             if started:
-                step = sink_m_s * STEP_S
-                self.alt_m = max(alt_m, self.alt_m - step) if self.alt_m > alt_m else min(alt_m, self.alt_m + step)
                 bearing = math.atan2(self.y - cy, self.x - cx)
                 if last_bearing is not None:
                     swept += abs((bearing - last_bearing + math.pi) % (2.0 * math.pi) - math.pi)
