@@ -51,6 +51,42 @@ def _home(text: str) -> tuple[float, float, float]:
     return values[0], values[1], values[2]
 
 
+def _homes_file(path: str) -> list[tuple[float, float, float]]:
+    try:
+        with open(path, encoding="utf-8") as f:
+            lines = f.read().splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"--homes-file {path}: cannot read it ({exc})") from None
+    homes = []
+    for number, line in enumerate(lines, 1):
+        text = line.split("#", 1)[0].strip()
+        if not text:
+            continue
+        try:
+            homes.append(_home(text))
+        except argparse.ArgumentTypeError as exc:
+            raise UsageError(f"--homes-file {path}: line {number}: {exc}") from None
+    if not homes:
+        raise UsageError(f"--homes-file {path}: no home in it (a line LAT,LON[,ALT] per vehicle)")
+    return homes
+
+
+def _vehicle_homes(args: argparse.Namespace) -> dict:
+    """The config's home or homes: one --home for every vehicle, or one per vehicle."""
+    homes = _homes_file(args.homes_file) if args.homes_file else args.home or [DEFAULT_HOME]
+    if len(homes) == 1 and not args.homes_file:
+        return {"home": homes[0]}
+    if len(homes) != args.vehicles:
+        given = (
+            f"--homes-file {args.homes_file} lists {len(homes)} homes" if args.homes_file else f"--home given {len(homes)} times"
+        )
+        raise UsageError(
+            f"{given} for {args.vehicles} vehicles (--vehicles): give one home per vehicle"
+            + ("" if args.homes_file else ", or one for all")
+        )
+    return {"homes": tuple(homes)}
+
+
 def _probability(text: str) -> float:
     try:
         p = float(text)
@@ -84,12 +120,19 @@ def build_parser() -> argparse.ArgumentParser:
         choices=[f.value for f in Firmware],
         help="ArduPilot: seq 0 is home, ArduCopter/ArduPlane modes; PX4: no home item, PX4 modes",
     )
-    p.add_argument(
+    homes = p.add_mutually_exclusive_group()
+    homes.add_argument(
         "--home",
         type=_home,
-        default=DEFAULT_HOME,
+        action="append",
         metavar="LAT,LON[,ALT]",
-        help="home position, degrees and metres above sea level",
+        help="home position, degrees and metres above sea level; once for all the vehicles (each further one "
+        "5 m east of the last), or once per vehicle in sysid order",
+    )
+    homes.add_argument(
+        "--homes-file",
+        metavar="FILE",
+        help="one home per vehicle, in sysid order: a line LAT,LON[,ALT] each ('#' starts a comment)",
     )
     p.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second")
     p.add_argument("--max-items", type=int, default=650, help="capacity of each plan (mission, fence, rally)")
@@ -130,7 +173,7 @@ def config_from_args(args: argparse.Namespace) -> SimulatorConfig:
         vehicles=args.vehicles,
         vehicle_type=args.vehicle_type,
         firmware=args.firmware,
-        home=args.home,
+        **_vehicle_homes(args),
         speedup=args.speedup,
         max_items=args.max_items,
         signing_key=key,

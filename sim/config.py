@@ -6,11 +6,13 @@ import math
 from dataclasses import dataclass, field
 
 from .faults import FaultProfile
+from .geo import LocalFrame
 from .items import Firmware, VehicleType
 from .link import Endpoint, parse_endpoint
 from .signing import KEY_BYTES
 
 DEFAULT_HOME = (-35.363262, 149.165237, 584.0)  # lat deg, lon deg, alt m AMSL
+VEHICLE_SPACING_M = 5.0  # vehicles sharing one home start this far apart, eastward, like multi-SITL
 
 
 @dataclass(frozen=True)
@@ -23,6 +25,11 @@ class SimulatorConfig:
     vehicle_type: VehicleType | str = VehicleType.COPTER
     firmware: Firmware | str = Firmware.ARDUPILOT
     home: tuple[float, float, float] = DEFAULT_HOME
+    # One home per vehicle, in sysid order (a fleet spread over a town); empty: every
+    # vehicle starts at ``home``, each further one VEHICLE_SPACING_M east of the last.
+    homes: tuple[tuple[float, float, float], ...] = ()
+    # With homes: each vehicle's heading at home (a plane's runway); empty: home_heading_deg for all.
+    home_headings_deg: tuple[float, ...] = ()
     # Which way the vehicle faces at home (compass degrees): a plane's runway, as
     # the heading in ArduPilot SITL's --home.
     home_heading_deg: float = 0.0
@@ -69,18 +76,22 @@ class SimulatorConfig:
             raise ValueError(f"1 <= sysid <= 255, got {self.sysid}")
         if not 1 <= self.vehicles <= 256 - self.sysid:
             raise ValueError(f"1 <= vehicles <= {256 - self.sysid} (system ids end at 255), got {self.vehicles}")
-        if len(self.home) != 3:
-            raise ValueError(f"home is (lat_deg, lon_deg, alt_m), got {self.home!r}")
-        lat, lon, alt = (float(v) for v in self.home)
-        object.__setattr__(self, "home", (lat, lon, alt))
-        if not -90.0 <= lat <= 90.0:
-            raise ValueError(f"-90 <= home latitude <= 90, got {lat}")
-        if not -180.0 <= lon <= 180.0:
-            raise ValueError(f"-180 <= home longitude <= 180, got {lon}")
-        if not -1000.0 <= alt <= 10000.0:
-            raise ValueError(f"-1000 <= home altitude <= 10000 m, got {alt}")
-        if not (math.isfinite(self.home_heading_deg) and 0.0 <= self.home_heading_deg < 360.0):
-            raise ValueError(f"0 <= home_heading_deg < 360, got {self.home_heading_deg}")
+        object.__setattr__(self, "home", _checked_home(self.home, "home"))
+        if self.homes:
+            homes = tuple(_checked_home(h, f"homes[{i}] (sysid {self.sysid + i})") for i, h in enumerate(self.homes))
+            if len(homes) != self.vehicles:
+                raise ValueError(f"{len(homes)} homes for {self.vehicles} vehicles: give one home per vehicle, or none")
+            if self.home != DEFAULT_HOME and self.home != homes[0]:
+                raise ValueError("give home (every vehicle near one place) or homes (one per vehicle), not both")
+            object.__setattr__(self, "homes", homes)
+            object.__setattr__(self, "home", homes[0])
+        headings = tuple(float(h) for h in self.home_headings_deg)
+        if headings and len(headings) != len(self.homes):
+            raise ValueError(f"{len(headings)} home_headings_deg for {len(self.homes)} homes: give one per home, or none")
+        object.__setattr__(self, "home_headings_deg", headings)
+        for heading in (self.home_heading_deg, *headings):
+            if not (math.isfinite(heading) and 0.0 <= heading < 360.0):
+                raise ValueError(f"0 <= home_heading_deg < 360, got {heading}")
         if not (math.isfinite(self.speedup) and 0.01 <= self.speedup <= 10000.0):
             raise ValueError(f"0.01 <= speedup <= 10000, got {self.speedup}")
         if not 1 <= self.max_items <= 65535:
@@ -104,3 +115,34 @@ class SimulatorConfig:
     @property
     def sysids(self) -> range:
         return range(self.sysid, self.sysid + self.vehicles)
+
+    def vehicle_headings_deg(self) -> dict[int, float]:
+        """sysid -> which way that vehicle faces at home."""
+        headings = self.home_headings_deg or (self.home_heading_deg,) * self.vehicles
+        return dict(zip(self.sysids, headings))
+
+    def vehicle_homes(self) -> dict[int, tuple[float, float, float]]:
+        """sysid -> that vehicle's home: ``homes`` in order, else spaced east of ``home``."""
+        if self.homes:
+            return dict(zip(self.sysids, self.homes))
+        lat0, lon0, alt0 = self.home
+        origin = LocalFrame(lat0, lon0, alt0)
+        spaced = {}
+        for i, sysid in enumerate(self.sysids):
+            lat, lon = origin.ne2geodetic(0.0, i * VEHICLE_SPACING_M)
+            spaced[sysid] = (lat, lon, alt0)
+        return spaced
+
+
+def _checked_home(home, name: str) -> tuple[float, float, float]:
+    try:
+        lat, lon, alt = (float(v) for v in home)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} is (lat_deg, lon_deg, alt_m), got {home!r}") from None
+    if not -90.0 <= lat <= 90.0:
+        raise ValueError(f"-90 <= {name} latitude <= 90, got {lat}")
+    if not -180.0 <= lon <= 180.0:
+        raise ValueError(f"-180 <= {name} longitude <= 180, got {lon}")
+    if not -1000.0 <= alt <= 10000.0:
+        raise ValueError(f"-1000 <= {name} altitude <= 10000 m, got {alt}")
+    return lat, lon, alt

@@ -31,7 +31,6 @@ from .autopilot import Autopilot, AutopilotConfig
 from .codec import Decoder, Encoder, Framer
 from .config import SimulatorConfig
 from .faults import ChannelStats, FaultyChannel
-from .geo import LocalFrame
 from .items import (
     FenceBreach,
     Firmware,
@@ -47,7 +46,6 @@ from .signing import SigningStats, SigningVerifier
 
 log = logging.getLogger(__name__)
 
-VEHICLE_SPACING_M = 5.0  # extra vehicles start this far apart, eastward, like multi-SITL
 MAX_STEPS_PER_TICK = 2500
 TICK_S = 0.02
 
@@ -85,17 +83,15 @@ class SimulatorCore:
         self.autopilots: dict[int, Autopilot] = {}
         # sysid -> wall time until which that vehicle is rebooting: silent and deaf.
         self.down_until: dict[int, float] = {}
-        lat0, lon0, alt0 = config.home
-        origin = LocalFrame(lat0, lon0, alt0)
-        for i, sysid in enumerate(config.sysids):
-            lat, lon = origin.ne2geodetic(0.0, i * VEHICLE_SPACING_M)
+        headings = config.vehicle_headings_deg()
+        for sysid, home in config.vehicle_homes().items():
             self.autopilots[sysid] = Autopilot(
                 AutopilotConfig(
                     sysid=sysid,
                     vehicle_type=config.vehicle_type,
                     firmware=config.firmware,
-                    home=(lat, lon, alt0),
-                    home_heading_deg=config.home_heading_deg,
+                    home=home,
+                    home_heading_deg=headings[sysid],
                     max_items=config.max_items,
                     ready_after_s=config.ready_after_s,
                     max_stream_rate_hz=config.telemetry_max_hz,
