@@ -10,6 +10,7 @@ import contextlib
 import hashlib
 import io
 import logging
+import os
 import socket
 import threading
 import time
@@ -19,8 +20,8 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from bcaca_mav.errors import ConfigError, LinkError
-from bcaca_mav.link.signing import SigningCounters
-from bcaca_mav.link.url import LinkUrl, is_loopback
+from bcaca_mav.link.signing import SigningCounters, load_signing_key
+from bcaca_mav.link.url import LinkUrl, is_loopback, parse_link_url
 
 log = logging.getLogger(__name__)
 
@@ -104,6 +105,37 @@ def local_address_for(host: str, port: int, url: str) -> str:
         except OSError as exc:
             raise LinkError(f"{url}: no route to {host} ({exc})") from None
         return probe.getsockname()[0]
+
+
+def open_checked(
+    url: str,
+    baud: int,
+    source_system: int,
+    source_component: int,
+    *,
+    signing_key: str | os.PathLike | bytes | None = None,
+    allow_remote: bool = False,
+):
+    """``url`` opened as open_connection does, after the checks every link gets: one
+    that other machines could reach needs ``allow_remote``, and a signing key (a key
+    file's path, or 32 raw bytes) turns on MAVLink 2 signing both ways."""
+    link = parse_link_url(url, baud)
+    if link.reaches_other_machines:
+        if not allow_remote:
+            raise ConfigError(
+                f"{url}: listens on {link.host or 'the network'}, reachable from other machines; "
+                "pass --allow-remote (allow_remote=True) to do so, or listen on 127.0.0.1"
+            )
+        log.warning("%s: listening where other machines can reach the bridge", url)
+    key = None
+    if signing_key is not None:
+        key = signing_key if isinstance(signing_key, bytes) else load_signing_key(signing_key)
+        if len(key) != 32:
+            raise ConfigError("a signing key is 32 bytes")
+    conn = open_connection(link, url, source_system, source_component)
+    if key is not None:
+        conn.setup_signing(key, sign_outgoing=True)
+    return conn
 
 
 def open_connection(link: LinkUrl, url: str, source_system: int, source_component: int):
