@@ -21,12 +21,16 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
+from typing import TypeVar
 
 from bcaca_mav.config import FleetEntry
 from bcaca_mav.errors import BcacaMavError, ConfigError, LinkError
 
 log = logging.getLogger(__name__)
+
+T = TypeVar("T")
 
 #: How long to wait for a Dask scheduler to answer.
 DASK_CONNECT_TIMEOUT_S = 10.0
@@ -98,11 +102,25 @@ def run_batch(
     """Every entry planned by the pool (``workers`` processes; default: one per
     core) or by the Dask cluster at ``dask_address``; the outcomes in the
     entries' order. ``on_done`` hears of each as it finishes."""
+    return map_entries(partial(plan_entry, fmt=fmt), entries, workers=workers, dask_address=dask_address, on_done=on_done)
+
+
+def map_entries(
+    job: Callable[[FleetEntry], T],
+    entries: Sequence[FleetEntry],
+    *,
+    workers: int | None = None,
+    dask_address: str | None = None,
+    on_done: Callable[[T], None] | None = None,
+) -> list[T]:
+    """``job`` run on every entry by the pool or the Dask cluster (as run_batch);
+    its results in the entries' order. ``job`` must pickle (a module-level
+    function, or a functools.partial of one) and catch its own expected failures."""
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {workers}")
     with _executor(workers, dask_address) as executor:
-        futures = {executor.submit(plan_entry, entry, fmt): i for i, entry in enumerate(entries)}
-        outcomes: list[BatchOutcome | None] = [None] * len(entries)
+        futures = {executor.submit(job, entry): i for i, entry in enumerate(entries)}
+        outcomes: list[T | None] = [None] * len(entries)
         for future in as_completed(futures):
             outcome = future.result()
             outcomes[futures[future]] = outcome
