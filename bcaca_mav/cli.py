@@ -71,6 +71,7 @@ examples:
   bcaca-mav export missions/classic_g20.yaml -o route.plan
   bcaca-mav fly missions/paper_concave.yaml               (the bundled simulator)
   bcaca-mav fly missions/paper_concave.yaml --connect tcp:127.0.0.1:5760
+  bcaca-mav fly-batch missions/fleets/canberra.yaml           (a fleet, one vehicle per mission)
   bcaca-mav COMMAND --help                                 (the options of one command)
 
 exit codes: 0 success, 2 bad input, 3 no path (or an unflyable one), 4 link or vehicle error"""
@@ -209,6 +210,33 @@ def build_parser() -> argparse.ArgumentParser:
                    help="give up following the flight after this many seconds (default 600)")
     add_planner_options(f)
     f.set_defaults(handler=cmd_fly)
+
+    fb = sub.add_parser("fly-batch", help="plan a fleet's missions and fly them together, one vehicle each, on one link "
+                                          "(the bundled simulator unless --connect)",
+                        description="Plan every mission of a fleet file (as plan-batch), upload each to its own vehicle "
+                                    "by system id over one link and read it back, then arm, start and follow them all "
+                                    "at once, and report each. Without --connect the bundled simulator is started with "
+                                    "one vehicle per mission (system ids 1, 2, ... in the file's order), each at its "
+                                    "mission's start cell. With --connect the missions go, in the file's order, to "
+                                    "--sysids, or else to the vehicles heard, lowest id first; their number must match. "
+                                    "Exits 4 when any vehicle failed (3 when the only failures are missions without a path).")
+    fb.add_argument("fleet", help="fleet file (YAML), as plan-batch reads")
+    add_link_options(fb, required=False, targets=False)
+    fb.add_argument("--sysids", type=_system_ids, metavar="N,N,...",
+                    help="with --connect: the vehicles' system ids, one per mission in the fleet file's order")
+    fb.add_argument("--fence", action="store_true", help="upload each mission's geofence too")
+    add_on_failure_option(fb)
+    fb.add_argument("--speedup", type=_speedup, default=DEFAULT_SIM_SPEEDUP,
+                    help=f"the bundled simulator's speed-up (default {DEFAULT_SIM_SPEEDUP:g})")
+    fb.add_argument("--arm-timeout-s", type=_positive_float, default=DEFAULT_ARM_TIMEOUT_S,
+                    help=f"how long to wait for each vehicle to be ready to arm (default {DEFAULT_ARM_TIMEOUT_S:g})")
+    fb.add_argument("--no-verify", action="store_true", help="skip the read-back comparison after each upload")
+    fb.add_argument("--flight-timeout-s", type=_positive_float, default=600.0,
+                    help="give up following a flight after this many seconds (default 600)")
+    fb.add_argument("--workers", type=_positive_int, help="planning processes on this machine (default: one per core)")
+    fb.add_argument("--dask", metavar="ADDRESS", help="plan on a Dask distributed cluster, e.g. tcp://127.0.0.1:8786")
+    add_planner_options(fb)
+    fb.set_defaults(handler=cmd_fly_batch)
     return parser
 
 
@@ -228,7 +256,14 @@ def _system_id(text: str) -> int:
     return value
 
 
-def add_link_options(p: argparse.ArgumentParser, *, required: bool) -> None:
+def _system_ids(text: str) -> tuple[int, ...]:
+    ids = tuple(_system_id(part.strip()) for part in text.split(","))
+    if len(set(ids)) != len(ids):
+        raise argparse.ArgumentTypeError(f"each system id once, got {text!r}")
+    return ids
+
+
+def add_link_options(p: argparse.ArgumentParser, *, required: bool, targets: bool = True) -> None:
     p.add_argument("--connect", required=required, metavar="URL",
                    help="udpin:127.0.0.1:14550, udpout:HOST:PORT, tcp:HOST:PORT, or a serial device"
                    + ("" if required else " (default: start the bundled simulator)"))
@@ -236,10 +271,11 @@ def add_link_options(p: argparse.ArgumentParser, *, required: bool) -> None:
     p.add_argument("--heartbeat-timeout-s", type=_positive_float, default=10.0,
                    help="how long to wait for the vehicle's heartbeat (default 10)")
     p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key file (64 hex characters)")
-    p.add_argument("--target-system", type=_system_id, metavar="N",
-                   help="the vehicle's system id, when the link carries several (default: the first heard)")
-    p.add_argument("--target-component", type=_system_id, metavar="N",
-                   help="the autopilot's component id (default: that of the first heartbeat)")
+    if targets:
+        p.add_argument("--target-system", type=_system_id, metavar="N",
+                       help="the vehicle's system id, when the link carries several (default: the first heard)")
+        p.add_argument("--target-component", type=_system_id, metavar="N",
+                       help="the autopilot's component id (default: that of the first heartbeat)")
     p.add_argument("--fast-recovery", action="store_true",
                    help="lossy radios: adapt transfer timeouts to the measured round trip and resend ahead "
                         "(sends items before the vehicle asks; off by default)")
@@ -539,14 +575,94 @@ def cmd_plan_batch(args: argparse.Namespace) -> int:
     return EXIT_NO_PATH if failed else EXIT_OK
 
 
+def cmd_fly_batch(args: argparse.Namespace) -> int:
+    import threading
+
+    from bcaca_mav.fleet import FleetOptions, fly_fleet
+
+    if args.sysids is not None and args.connect is None:
+        raise ConfigError("fly-batch: --sysids picks vehicles on --connect; the bundled simulator numbers them 1, 2, ...")
+    entries = load_fleet(args.fleet, planner=args.planner, seed=args.seed)
+    where = args.connect or f"the bundled simulator at {args.speedup:g}x, one vehicle per mission"
+    print(f"flying {len(entries)} missions on {where}", flush=True)
+    printing = threading.Lock()
+
+    def progress(name: str, sysid: int | None, text: str) -> None:
+        with printing:
+            print(one_line(f"{name}{'' if sysid is None else f' (system {sysid})'}: {text}"), flush=True)
+
+    options = FleetOptions(
+        connect_url=args.connect, sysids=args.sysids, speedup=args.speedup, signing_key=args.signing_key, baud=args.baud,
+        allow_remote=args.allow_remote, fast_recovery=args.fast_recovery, heartbeat_timeout_s=args.heartbeat_timeout_s,
+        arm_timeout_s=args.arm_timeout_s, flight_timeout_s=args.flight_timeout_s, verify=not args.no_verify,
+        on_failure=args.on_failure, fence=args.fence, workers=args.workers, dask_address=args.dask)
+    report = fly_fleet(entries, options, on_progress=progress)
+    print()
+    for o in report.outcomes:
+        print(one_line(fleet_vehicle_line(o)))
+    print()
+    print(format_fleet_table(report.outcomes))
+    failed = report.failed
+    print(f"{len(report.outcomes) - len(failed)} of {len(report.outcomes)} vehicles flew their mission to the end "
+          f"in {report.elapsed_s:.1f} s")
+    if not failed:
+        return EXIT_OK
+    print(f"bcaca-mav: fly-batch: failed: {', '.join(f'{o.name} ({o.stage})' for o in failed)}", file=sys.stderr)
+    return EXIT_NO_PATH if all(o.stage == "plan" for o in failed) else EXIT_LINK
+
+
+def fleet_vehicle_line(o) -> str:
+    """One vehicle of a fleet flight, in a line."""
+    who = f"{o.name} (system {o.sysid})" if o.sysid is not None else o.name
+    if o.stage == "plan":
+        return f"{who}: NOT planned: {o.error}"
+    if o.stage in ("link", "upload"):
+        holds = f"; it holds: {o.holding}" if o.holding else ""
+        return f"{who}: upload FAILED: {o.error}{holds}"
+    if o.report is None:
+        return f"{who}: uploaded, then FAILED in flight: {o.error}"
+    r, f = o.report, o.report.flight
+    parts = [f"mission {'completed' if f.mission_completed else 'NOT completed'}",
+             "landed" if f.landed else "NOT seen to land",
+             f"{len(set(f.waypoints_reached))} of {len(r.mission.items)} items reached",
+             f"{f.distance_m:.0f} m flown" + ("" if f.flight_time_s is None else f" in {f.flight_time_s:.0f} s"),
+             "track clear of obstacles" if r.stayed_clear else
+             (f"track NOT checked: {r.track_problem}" if not r.track_checked
+              else f"track entered {len(r.obstacle_cells_entered)} obstacle cells")]
+    if r.fence_breaches:
+        parts.append(f"fence breached ({r.fence_breaches[0]})")
+    return f"{who}: {'ok' if o.ok else 'FAILED'}: " + "; ".join(parts)
+
+
+def format_fleet_table(outcomes) -> str:
+    rows = [("mission", "system", "stage", "items", "read back", "completed", "landed", "flight s", "track m", "ok")]
+    for o in outcomes:
+        up, r = o.upload, o.report
+        rows.append((o.name, "-" if o.sysid is None else str(o.sysid), o.stage,
+                     "-" if up is None else str(sum(up.counts.values())),
+                     "-" if up is None else ("yes" if up.verified else "no"),
+                     "-" if r is None else ("yes" if r.flight.mission_completed else "NO"),
+                     "-" if r is None else ("yes" if r.flight.landed else "NO"),
+                     "-" if r is None or r.flight.flight_time_s is None else f"{r.flight.flight_time_s:.0f}",
+                     "-" if r is None else f"{r.flight.distance_m:.0f}",
+                     "yes" if o.ok else "NO"))
+    return _table(rows, left=3)
+
+
 def format_batch_table(outcomes) -> str:
     rows = [("mission", "planner", "ok", "length m", "turns", "items", "plan ms")]
     for o in outcomes:
         rows.append((o.name, o.planner, "yes" if o.success else "NO", "-" if o.length_m is None else f"{o.length_m:.0f}",
                      "-" if o.turns is None else str(o.turns), "-" if o.mission_items is None else str(o.mission_items),
                      f"{o.plan_time_s * 1000:.1f}"))
+    return _table(rows, left=2)
+
+
+def _table(rows, left: int) -> str:
+    """Columns padded to their widest cell: the first ``left`` flush left, the rest right."""
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    return "\n".join("  ".join(c.ljust(w) if i < 2 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths))) for r in rows)
+    return "\n".join("  ".join(c.ljust(w) if i < left else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
+                     for r in rows)
 
 
 def cmd_show(args: argparse.Namespace) -> int:

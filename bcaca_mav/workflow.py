@@ -227,10 +227,16 @@ def fly(config: MissionConfig, *, connect_url: str | None = None, fence: bool = 
             flight = bridge.monitor(timeout_s=timeout_s, on_event=on_flight, mission=mission)
         breaches = flight.fence_breaches
         if sim is not None and not breaches:
-            breaches = tuple(b.description for b in sim.vehicle(sim.config.sysid).fence_breaches)
+            breaches = simulator_breaches(sim, sim.config.sysid)
     finally:
         if sim is not None:
             sim.stop()
+    return flight_report(config, result, mission, upload, flight, breaches)
+
+
+def flight_report(config: MissionConfig, result: PlanResult, mission: Mission, upload: UploadReport,
+                  flight: FlightReport, breaches: tuple[str, ...]) -> FlyReport:
+    """A flight followed to its end, checked against the map and the predicted track."""
     entered = obstacle_cells_on_track(config, flight.track)
     comparison = compare_with_prediction(config, result, flight.track)
     waypoints = sum(1 for item in mission.items if item.command == mavlink.MAV_CMD_NAV_WAYPOINT)
@@ -241,23 +247,42 @@ def fly(config: MissionConfig, *, connect_url: str | None = None, fence: bool = 
                      track_problem=track_problem(flight), comparison=comparison)
 
 
+def simulator_breaches(sim, sysid: int) -> tuple[str, ...]:
+    """The fence breaches the bundled simulator recorded for one vehicle."""
+    return tuple(b.description for b in sim.vehicle(sysid).fence_breaches)
+
+
 def _start_simulator(config: MissionConfig, mission: Mission, speedup: float):
-    """The bundled simulator at the mission's home. Its settings are checked by the
-    simulator (ValueError); here that becomes a ConfigError, one line."""
+    """The bundled simulator at the mission's home."""
+    return start_simulator([(config, mission)], speedup)
+
+
+def start_simulator(flights: Sequence[tuple[MissionConfig, Mission | None]], speedup: float):
+    """The bundled simulator with one vehicle per (config, mission), system ids 1, 2, ...
+    in that order, each at its mission's home (its start cell when it has no mission).
+    One simulator flies one vehicle type and firmware. Its settings are checked by
+    the simulator (ValueError); here that becomes a ConfigError, one line."""
     from sim import Simulator, SimulatorConfig
 
-    home = mission.home or _start_home(config)
+    first = flights[0][0]
+    kind = (first.vehicle.vehicle_type, first.vehicle.firmware)
+    for config, _ in flights[1:]:
+        if (config.vehicle.vehicle_type, config.vehicle.firmware) != kind:
+            raise ConfigError(f"{config.source}: the bundled simulator flies one vehicle type and firmware at a time "
+                              f"({kind[0]}, {kind[1]} for {first.source}); give --connect for a mixed fleet")
+    homes = tuple(mission.home if mission is not None and mission.home else start_home(config) for config, mission in flights)
     try:
         return Simulator(SimulatorConfig(
-            listen="udpin:127.0.0.1:0", firmware=config.vehicle.firmware,
-            vehicle_type=config.vehicle.vehicle_type, home=home, speedup=speedup,
-            home_heading_deg=runway_heading_deg(mission),
+            listen="udpin:127.0.0.1:0", firmware=first.vehicle.firmware,
+            vehicle_type=first.vehicle.vehicle_type, speedup=speedup,
+            vehicles=len(flights), homes=homes,
+            home_headings_deg=tuple(0.0 if m is None else runway_heading_deg(m) for _, m in flights),
             # Telemetry keeps its simulated-time rate (GLOBAL_POSITION_INT at 4 Hz)
             # at any speed-up: the flown track is checked against the obstacles.
             telemetry_max_hz=min(1000.0, max(10.0, 4.0 * speedup)),
         )).start()
     except ValueError as exc:
-        raise ConfigError(f"{config.source}: the bundled simulator: {exc}") from None
+        raise ConfigError(f"{first.source}: the bundled simulator: {exc}") from None
 
 
 def runway_heading_deg(mission: Mission) -> float:
@@ -284,7 +309,8 @@ def compare_with_prediction(config: MissionConfig, result: PlanResult,
     return compare_tracks(flown, predicted, obstacles)
 
 
-def _start_home(config: MissionConfig) -> tuple[float, float, float]:
+def start_home(config: MissionConfig) -> tuple[float, float, float]:
+    """Where the mission's start cell is on Earth (the vehicle's home)."""
     assert config.geo is not None
     lat, lon = cell2geodetic(config.start[0], config.start[1], config.geo, config.grid.shape)
     return float(lat), float(lon), config.geo.origin_alt_m
