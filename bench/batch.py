@@ -9,7 +9,11 @@ the process pool with each worker count, then on a Dask LocalCluster on
 127.0.0.1 with each worker count (one process and one thread a worker). On a
 2-core machine more than two workers are simulated: they share the two cores.
 Times are wall times from submitting the first mission to the last result,
-after one warm-up mission per engine. Prints one Markdown table.
+after one warm-up mission per engine, with the CPU time spent meanwhile beside
+them: this process's plus the workers' (pool workers are child processes,
+counted once the pool has shut down; Dask workers report their own process
+time before and after). ``--repeat`` runs each row again. Prints one Markdown
+table.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import argparse
 import dataclasses
 import os
 import platform
+import resource
 import sys
 import time
 from pathlib import Path
@@ -46,11 +51,29 @@ def fleet(n: int, planner: str, seed: int) -> list[FleetEntry]:
     return entries
 
 
-def timed(entries, **engine) -> tuple[float, int]:
+def _children_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _dask_workers_cpu_s(address: str) -> float:
+    from distributed import Client
+
+    with Client(address, set_as_default=False) as client:
+        return sum(client.run(time.process_time).values())
+
+
+def timed(entries, **engine) -> tuple[float, float, int]:
+    """Wall and CPU seconds of one batch, and how many missions it planned."""
     run_batch(entries[:1], "plan", **engine)  # warm-up: workers started, modules imported
-    started = time.perf_counter()
+    dask = engine.get("dask_address")
+    workers_before = _dask_workers_cpu_s(dask) if dask else _children_cpu_s()
+    cpu_started, started = time.process_time(), time.perf_counter()
     outcomes = run_batch(entries, "plan", **engine)
-    return time.perf_counter() - started, sum(o.success for o in outcomes)
+    wall_s = time.perf_counter() - started
+    workers_after = _dask_workers_cpu_s(dask) if dask else _children_cpu_s()
+    cpu_s = time.process_time() - cpu_started + workers_after - workers_before
+    return wall_s, cpu_s, sum(o.success for o in outcomes)
 
 
 def main() -> None:
@@ -60,28 +83,29 @@ def main() -> None:
     ap.add_argument("--dask-workers", default="1,2,4", help="Dask LocalCluster sizes ('' to skip)")
     ap.add_argument("--planner", default="exact")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--repeat", type=int, default=1, help="runs of each row")
     args = ap.parse_args()
     entries = fleet(args.missions, args.planner, args.seed)
     rows = []
     for n in [int(x) for x in args.workers.split(",") if x]:
-        wall_s, ok = timed(entries, workers=n)
-        rows.append(("process pool", n, wall_s, ok))
+        for _ in range(args.repeat):
+            rows.append(("process pool", n, *timed(entries, workers=n)))
     if args.dask_workers:
         from distributed import LocalCluster
 
         for n in [int(x) for x in args.dask_workers.split(",") if x]:
             with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                               dashboard_address=None) as cluster:
-                wall_s, ok = timed(entries, dask_address=cluster.scheduler_address)
-            rows.append(("Dask LocalCluster", n, wall_s, ok))
-    base = rows[0][2]
+                for _ in range(args.repeat):
+                    rows.append(("Dask LocalCluster", n, *timed(entries, dask_address=cluster.scheduler_address)))
+    base = min(wall_s for engine, n, wall_s, *_ in rows if n == rows[0][1] and engine == rows[0][0])
     print(f"{args.missions} missions ({args.planner}) on {MISSION.name}; {os.cpu_count()} CPUs, "
           f"Python {platform.python_version()}")
     print()
-    print("| engine | workers | missions | planned | wall s | missions/s | vs 1 process |")
-    print("|---|---:|---:|---:|---:|---:|---:|")
-    for engine, n, wall_s, ok in rows:
-        print(f"| {engine} | {n} | {args.missions} | {ok} | {wall_s:.2f} | {args.missions / wall_s:.1f} | "
+    print("| engine | workers | missions | planned | wall s | CPU s | missions/s | vs best 1 process |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    for engine, n, wall_s, cpu_s, ok in rows:
+        print(f"| {engine} | {n} | {args.missions} | {ok} | {wall_s:.2f} | {cpu_s:.2f} | {args.missions / wall_s:.1f} | "
               f"{base / wall_s:.2f}x |")
 
 
