@@ -29,7 +29,9 @@ def _fleet(tmp_path: Path, n: int, extra: list[dict] = ()) -> Path:
     grid = load_mission(MISSIONS / "classic_g20.yaml").grid
     pairs = [(s, g) for s, g in PAIRS if grid.free[s] and grid.free[g]][:n]
     assert len(pairs) == n
-    entries = [{"name": f"v{i}", "start": list(s), "goal": list(g), "planner": {"name": "exact"}} for i, (s, g) in enumerate(pairs)]
+    entries = [
+        {"name": f"v{i}", "start": list(s), "goal": list(g), "planner": {"name": "exact"}} for i, (s, g) in enumerate(pairs)
+    ]
     path = tmp_path / "fleet.yaml"
     path.write_text(json.dumps({"base": "classic.yaml", "missions": entries + list(extra)}))
     return path
@@ -40,8 +42,14 @@ def _missions(path: Path):
 
 
 def _sim(missions, **changes) -> Simulator:
-    config = {"listen": "udpin:127.0.0.1:0", "vehicles": len(missions), "homes": tuple(m.home for m in missions),
-              "speedup": 20.0, "ready_after_s": 0.0, "telemetry_max_hz": 80.0} | changes
+    config = {
+        "listen": "udpin:127.0.0.1:0",
+        "vehicles": len(missions),
+        "homes": tuple(m.home for m in missions),
+        "speedup": 20.0,
+        "ready_after_s": 0.0,
+        "telemetry_max_hz": 80.0,
+    } | changes
     return Simulator(SimulatorConfig(**config))
 
 
@@ -136,8 +144,14 @@ def test_fly_batch_prints_each_vehicle_and_a_table_and_fails_for_one_vehicle(tmp
 
 
 def test_a_mission_without_a_path_is_reported_and_the_others_fly(tmp_path) -> None:
-    blocked = {"name": "walled", "start": [0, 0], "goal": [19, 19], "planner": {"name": "exact"},
-               "vehicle": {"max_turn_deg": 45}, "start_heading": "W"}
+    blocked = {
+        "name": "walled",
+        "start": [0, 0],
+        "goal": [19, 19],
+        "planner": {"name": "exact"},
+        "vehicle": {"max_turn_deg": 45},
+        "start_heading": "W",
+    }
     path = _fleet(tmp_path, 1, [blocked])
     entries = load_fleet(path)
     report = fly_fleet(entries, FleetOptions(**FAST))
@@ -169,8 +183,9 @@ def test_a_fleet_that_does_not_match_the_vehicles_heard_is_refused_before_any_up
 
 def test_fly_batch_on_a_link_with_too_few_vehicles_is_exit_4_one_line(tmp_path, capsys) -> None:
     with Simulator(SimulatorConfig(listen="udpin:127.0.0.1:0", vehicles=1, ready_after_s=0.0)) as sim:
-        code = main(["fly-batch", str(_fleet(tmp_path, 2)), "--connect", sim.connect_url, "--workers", "1",
-                     "--heartbeat-timeout-s", "3"])
+        code = main(
+            ["fly-batch", str(_fleet(tmp_path, 2)), "--connect", sim.connect_url, "--workers", "1", "--heartbeat-timeout-s", "3"]
+        )
     out, err = capsys.readouterr()
     assert code == 4
     assert len(err.strip().splitlines()) == 1 and "2 missions and 1 vehicles answered (systems 1)" in err
