@@ -470,8 +470,9 @@ class Simulator:
         host, port = self.address
         ids = f"sysid {cfg.sysid}" if cfg.vehicles == 1 else f"sysids {cfg.sysid}-{cfg.sysid + cfg.vehicles - 1}"
         kind = VehicleType(cfg.vehicle_type).value + ("s" if cfg.vehicles > 1 else "")
+        homes = ", each at its own home" if cfg.vehicles > 1 and cfg.homes else ""
         return (
-            f"{cfg.vehicles} {kind} ({Firmware(cfg.firmware).value}, {ids}, "
+            f"{cfg.vehicles} {kind} ({Firmware(cfg.firmware).value}, {ids}{homes}, "
             f"speed-up {cfg.speedup:g}) on {cfg.endpoint.scheme}:{host}:{port}; "
             f"connect with {self.connect_url}"
         )

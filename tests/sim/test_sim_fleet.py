@@ -73,6 +73,7 @@ def test_the_homes_file_places_each_vehicle(tmp_path) -> None:
     path.write_text("\n".join(",".join(map(str, h)) for h in HOMES))
     args = build_parser().parse_args(["--listen", "udpin:127.0.0.1:0", "--vehicles", "3", "--homes-file", str(path)])
     with Simulator(config_from_args(args)) as sim:
+        assert "3 copters (ardupilot, sysids 1-3, each at its own home," in sim.describe()
         for vehicle, home in zip(sim.vehicles(), HOMES):
             p = vehicle.position
             assert (p.lat_deg, p.lon_deg) == pytest.approx(home[:2], abs=1e-7)
