@@ -8,8 +8,10 @@ system ids 1, 2, ... in the fleet file's order, each at its mission's home;
 with it, the missions go in the fleet file's order to the system ids given, or
 else to the vehicles heard, lowest id first, and the counts must agree.
 
-Uploads run together and are each read back; then every vehicle whose upload
-landed arms, starts and is followed to its landing, together. A vehicle that
+Every vehicle has a thread: its upload (read back), then its arming, mission
+start and flight, followed to its landing; all at once. A vehicle takes off as
+soon as its own upload has landed, not after the others': one that does not
+answer holds nobody on the ground while its retries run out. A vehicle that
 fails (its upload, arming, or its flight) does not stop the others; its outcome
 says at which stage and why, and after a failed upload what the vehicle holds.
 """
@@ -266,10 +268,14 @@ def _fly_all(link, sim, entries, built, sysids, options: FleetOptions, tell) -> 
         update(i, stage=DONE, report=report)
         tell(b.name, sysids[i], "flown to the end" if report.ok else "flight did NOT end as planned")
 
+    def upload_and_fly(i: int) -> None:
+        upload(i)
+        if outcomes[i].stage == FLIGHT:
+            fly(i)
+
     try:
         with ThreadPoolExecutor(max_workers=max(1, len(flying)), thread_name_prefix="fleet-vehicle") as pool:
-            list(pool.map(upload, flying))
-            list(pool.map(fly, [i for i in flying if outcomes[i].stage == FLIGHT]))
+            list(pool.map(upload_and_fly, flying))
     finally:
         for bridge in bridges.values():
             bridge.close()
