@@ -35,6 +35,7 @@ from bcaca_mav.config import (
     parse_cell_text,
 )
 from bcaca_mav.errors import BcacaMavError, ConfigError
+from bcaca_mav.fleet import DEFAULT_FLEET_SPEEDUP
 from bcaca_mav.grid import load_map_file
 from bcaca_mav.link.bridge import FenceBreach, ItemReached, OnFailure, Position, StatusText, TransferProgress
 from bcaca_mav.mission.formats.plan import write_plan
@@ -226,8 +227,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="with --connect: the vehicles' system ids, one per mission in the fleet file's order")
     fb.add_argument("--fence", action="store_true", help="upload each mission's geofence too")
     add_on_failure_option(fb)
-    fb.add_argument("--speedup", type=_speedup, default=DEFAULT_SIM_SPEEDUP,
-                    help=f"the bundled simulator's speed-up (default {DEFAULT_SIM_SPEEDUP:g})")
+    fb.add_argument("--speedup", type=_speedup, default=DEFAULT_FLEET_SPEEDUP,
+                    help=f"the bundled simulator's speed-up (default {DEFAULT_FLEET_SPEEDUP:g}: the vehicles share it)")
     fb.add_argument("--arm-timeout-s", type=_positive_float, default=DEFAULT_ARM_TIMEOUT_S,
                     help=f"how long to wait for each vehicle to be ready to arm (default {DEFAULT_ARM_TIMEOUT_S:g})")
     fb.add_argument("--no-verify", action="store_true", help="skip the read-back comparison after each upload")

@@ -45,6 +45,12 @@ from bcaca_mav.workflow import (
 
 log = logging.getLogger(__name__)
 
+#: Speed-up of the bundled simulator for a fleet: half that of `fly`. The vehicles
+#: share one simulator thread and one process with their bridges; six at 20x on a
+#: busy 2-core machine (load 12) left 5.4 s of flight without a position, more than
+#: MAX_TRACK_GAP_S checks, where 10x kept every track checked.
+DEFAULT_FLEET_SPEEDUP = DEFAULT_SIM_SPEEDUP / 2
+
 
 @dataclass(frozen=True)
 class BuiltMission:
@@ -119,7 +125,7 @@ class FleetOptions:
 
     connect_url: str | None = None
     sysids: tuple[int, ...] | None = None  # with connect_url: the vehicles, in the fleet's order
-    speedup: float = DEFAULT_SIM_SPEEDUP
+    speedup: float = DEFAULT_FLEET_SPEEDUP
     signing_key: str | None = None
     baud: int = 57600
     allow_remote: bool = False

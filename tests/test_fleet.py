@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from bcaca_mav.cli import fleet_vehicle_line as fly_batch_line
 from bcaca_mav.cli import main
 from bcaca_mav.config import load_fleet, load_mission
 from bcaca_mav.errors import LinkError
@@ -19,7 +20,9 @@ from sim import Simulator, SimulatorConfig
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 # Start/goal pairs on classic_g20 (20 x 20 cells of 10 m): each vehicle its own start, so its own home.
 PAIRS = [((0, 0), (19, 19)), ((19, 0), (0, 19)), ((10, 0), (10, 19)), ((0, 10), (19, 10))]
-FAST = {"speedup": 20.0, "workers": 1, "heartbeat_timeout_s": 5.0}
+# 5x: on a 2-core machine shared with other work (load 10), 10x once left a 7 s gap of vehicle
+# time in a track (the process stalled 0.7 s), and a track with a gap is not checked.
+FAST = {"speedup": 5.0, "workers": 1, "heartbeat_timeout_s": 5.0}
 
 
 def _fleet(tmp_path: Path, n: int, extra: list[dict] = ()) -> Path:
@@ -94,13 +97,29 @@ def test_a_second_session_for_one_vehicle_and_an_unheard_vehicle_are_refused(tmp
         link.bridge(1).close()  # closing the first session freed the vehicle
 
 
-def test_the_fleet_flies_together_each_from_its_own_home(tmp_path) -> None:
-    report = fly_fleet(load_fleet(_fleet(tmp_path, 3)), FleetOptions(**FAST))
-    assert report.ok, [(o.name, o.stage, o.error) for o in report.outcomes]
-    assert [o.sysid for o in report.outcomes] == [1, 2, 3]
-    starts = {o.report.flight.track[0][:2] for o in report.outcomes}
+def test_the_fleet_flies_together_each_from_its_own_home_and_an_unflyable_mission_fails_alone(tmp_path) -> None:
+    walled = {
+        "name": "unflyable",
+        "start": [0, 0],
+        "goal": [19, 19],
+        "planner": {"name": "exact"},
+        "vehicle": {"max_turn_deg": 45},
+        "start_heading": "W",
+    }  # the path turns more sharply than that
+    report = fly_fleet(load_fleet(_fleet(tmp_path, 3, [walled])), FleetOptions(**FAST))
+    flown, unplanned = report.outcomes[:3], report.outcomes[3]
+    assert all(o.ok for o in flown), [(o.name, o.stage, o.error, o.report and fly_batch_line(o)) for o in flown]
+    assert [o.sysid for o in report.outcomes] == [1, 2, 3, 4]
+    assert (
+        unplanned.stage == PLAN
+        and not unplanned.ok
+        and "more than the vehicle's limit of 45" in unplanned.error
+        and unplanned.upload is None
+    )
+    assert report.failed == (unplanned,)
+    starts = {o.report.flight.track[0][:2] for o in flown}
     assert len(starts) == 3  # three homes, not one
-    for o in report.outcomes:
+    for o in flown:
         assert o.stage == DONE and o.upload.verified and o.report.flight.landed and o.report.stayed_clear
         home = o.report.mission.home
         assert o.report.flight.track[0][:2] == pytest.approx(home[:2], abs=2e-4)
@@ -132,7 +151,7 @@ def test_fly_batch_prints_each_vehicle_and_a_table_and_fails_for_one_vehicle(tmp
 
     monkeypatch.setattr(fleet, "fly_fleet", with_drop)
     monkeypatch.setattr(fleet, "FleetOptions", lambda **kw: FleetOptions(**kw | {"transfer_timeout_s": 0.3, "retries": 2}))
-    code = main(["fly-batch", str(_fleet(tmp_path, 3)), "--speedup", "20", "--workers", "1"])
+    code = main(["fly-batch", str(_fleet(tmp_path, 3)), "--speedup", "5", "--workers", "1"])
     out, err = capsys.readouterr()
     assert code == 4
     lines = out.splitlines()
@@ -141,24 +160,6 @@ def test_fly_batch_prints_each_vehicle_and_a_table_and_fails_for_one_vehicle(tmp
     assert any(line.split()[:3] == ["mission", "system", "stage"] for line in lines)
     assert "2 of 3 vehicles flew their mission to the end" in out
     assert err.strip() == "bcaca-mav: fly-batch: failed: v2 (upload)"
-
-
-def test_a_mission_without_a_path_is_reported_and_the_others_fly(tmp_path) -> None:
-    blocked = {
-        "name": "walled",
-        "start": [0, 0],
-        "goal": [19, 19],
-        "planner": {"name": "exact"},
-        "vehicle": {"max_turn_deg": 45},
-        "start_heading": "W",
-    }
-    path = _fleet(tmp_path, 1, [blocked])
-    entries = load_fleet(path)
-    report = fly_fleet(entries, FleetOptions(**FAST))
-    first, second = report.outcomes
-    if second.stage != PLAN:
-        pytest.skip("the walled mission found a path on this map")
-    assert first.ok and not second.ok and second.error
 
 
 @pytest.mark.parametrize(
