@@ -440,7 +440,10 @@ def abused_upload(draw):
         msgs += some(n) + [_sim_item(draw(st.sampled_from([n, n + 1, 255, 65535])), mt, n)]
     else:  # all items, one of them refused
         bad = draw(st.integers(0, n - 1))
-        change = draw(st.sampled_from(BAD_FIELDS if mt != MissionType.FENCE else [*BAD_FIELDS, dict(param1=n + 1.0)]))
+        # A fence vertex has no altitude: both firmwares accept any z there (ArduPilot
+        # keeps 0), so a NaN z is no bad item for a fence; a wrong vertex count is.
+        fence_bad = [f for f in BAD_FIELDS if "z" not in f] + [dict(param1=n + 1.0)]
+        change = draw(st.sampled_from(BAD_FIELDS if mt != MissionType.FENCE else fence_bad))
         msgs += [_sim_item(seq, mt, n, **(change if seq == bad else {})) for seq in range(n)]
     return station, msgs
 
