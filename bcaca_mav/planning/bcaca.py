@@ -60,7 +60,7 @@ from bcaca_mav.planning.moves import (
     path_turns,
     path_violation,
 )
-from bcaca_mav.planning.params import BcacaParams
+from bcaca_mav.planning.params import BcacaParams, move_budget
 from bcaca_mav.planning.result import PlanResult
 from bcaca_mav.planning.sector import obstacle_terms, shift_to_move
 
@@ -211,10 +211,11 @@ class _Colony:
         likelihood, tau, target = self.likelihood, self.tau.ravel(), self.target_cell
         h0 = NO_HEADING if self.rules.start_heading is None else self.rules.start_heading
         state = np.full(m, (self.start[0] * cols + self.start[1]) * 9 + h0, dtype=np.int32)
-        history = np.empty((p.max_moves + 1, m), dtype=np.int32)
+        budget = move_budget(p, (rows, cols))
+        history = np.empty((budget + 1, m), dtype=np.int32)
         history[0] = state
-        steps = p.max_moves
-        for step in range(1, p.max_moves + 1):
+        steps = budget
+        for step in range(1, budget + 1):
             # Unnormalised posterior (see posterior()): the draw and the argmax
             # do not need the evidence.
             row = likelihood[state] * tau[target[state]]

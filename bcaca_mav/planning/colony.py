@@ -71,7 +71,7 @@ from bcaca_mav.planning.moves import (
     path_turns,
     path_violation,
 )
-from bcaca_mav.planning.params import ColonyParams
+from bcaca_mav.planning.params import ColonyParams, move_budget
 from bcaca_mav.planning.result import PlanResult
 from bcaca_mav.planning.sector import sector_offsets
 from bcaca_mav.planning.shortcuts import improve_path
@@ -529,7 +529,7 @@ def fly_round(
     round_index: int,
     scratch: tuple[np.ndarray, np.ndarray],
 ) -> Round:
-    m, t_max = params.ants, params.max_moves
+    m, t_max = params.ants, move_budget(params, (b.rows, b.cols))
     paths = np.empty((m, t_max + 1), dtype=np.int64)
     trail = np.empty((m, t_max + 1), dtype=np.int64)
     path_len = np.empty(m, dtype=np.int64)
@@ -622,7 +622,7 @@ def start_is_dead(b: Board, memory: Memory) -> bool:
 
 
 def _check(params: ColonyParams) -> None:
-    if params.ants < 1 or params.rounds < 1 or params.max_moves < 1:
+    if params.ants < 1 or params.rounds < 1 or (params.max_moves is not None and params.max_moves < 1):
         raise ConfigError(
             f"bcaca: ants, rounds and max_moves must be >= 1, got {params.ants}, {params.rounds}, {params.max_moves}"
         )

@@ -12,6 +12,9 @@ class PaperSetting:
     half-angle, alphas 1/3, Q = m). d0_cells: the safety distance D0 of eq. 8.
     q: pheromone deposit Q; None means m (ants per round), as the paper sets.
     local_search: post-process the ants' best path (each colony says how).
+    max_moves: an ant's move budget; None gives the paper's 1000, or 5 moves per
+    cell of the map's longer side where that is more (a path across a 1024 x 1024
+    map needs well over 1000 moves, and every ant would be lost).
     """
 
     ants: int = 30
@@ -22,8 +25,19 @@ class PaperSetting:
     alphas: tuple[float, float, float] = (1 / 3, 1 / 3, 1 / 3)
     d0_cells: float = 2.0
     q: float | None = None
-    max_moves: int = 1000
+    max_moves: int | None = None
     local_search: bool = True
+
+
+PAPER_MAX_MOVES = 1000
+MOVES_PER_SIDE_CELL = 5
+
+
+def move_budget(params: PaperSetting, shape: tuple[int, int]) -> int:
+    """An ant's move budget on a map of ``shape`` (see PaperSetting.max_moves)."""
+    if params.max_moves is not None:
+        return params.max_moves
+    return max(PAPER_MAX_MOVES, MOVES_PER_SIDE_CELL * max(shape))
 
 
 @dataclass(frozen=True)

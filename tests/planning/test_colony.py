@@ -35,7 +35,7 @@ from bcaca_mav.planning.moves import (
     path_length,
     path_violation,
 )
-from bcaca_mav.planning.params import ColonyParams
+from bcaca_mav.planning.params import ColonyParams, move_budget
 from bcaca_mav.planning.shortcuts import improve_path
 
 from .support import MISSIONS, REPO, picture, room_rules
@@ -456,3 +456,16 @@ def test_a_path_that_breaks_a_rule_the_walk_does_not_know_is_refused(monkeypatch
     result = plan_bcaca(cfg.grid, cfg.start, cfg.goal, cfg.rules, ColonyParams(), np.random.default_rng(0))
     assert not result.success and result.path == ()
     assert result.extra["violation"] == "step 3: too tight a turn"
+
+
+def test_the_move_budget_grows_with_the_map_so_a_long_path_fits():
+    # A corridor 1299 moves long: with the paper's fixed 1000 moves every ant is lost.
+    grid = GridMap(np.ones((2, 1300), dtype=bool))
+    start, goal = (0, 0), (0, 1299)
+    assert move_budget(ColonyParams(), grid.shape) == 6500
+    assert move_budget(ColonyParams(), (20, 20)) == 1000  # the paper's setting keeps the paper's budget
+    assert move_budget(ColonyParams(max_moves=300), grid.shape) == 300  # a given budget is kept
+    small = ColonyParams(ants=3, rounds=1, max_moves=1000)
+    assert not plan_bcaca(grid, start, goal, MoveRules(), small, np.random.default_rng(0)).success
+    result = plan_bcaca(grid, start, goal, MoveRules(), ColonyParams(ants=3, rounds=1), np.random.default_rng(0))
+    assert result.success and result.length_cells == pytest.approx(1299.0)
