@@ -30,7 +30,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from bcaca_mav.errors import ConfigError, LinkError, MissionTransferError
 from bcaca_mav.link.command import CommandSender
-from bcaca_mav.link.connection import Beater, Codec, open_connection, wait_vehicle_heartbeat
+from bcaca_mav.link.connection import Beater, Codec, open_checked, wait_vehicle_heartbeat
 from bcaca_mav.link.firmware import Note, profile_for
 from bcaca_mav.link.monitor import (
     FenceBreach,
@@ -261,22 +261,9 @@ class Bridge:
         bcaca_mav.link.transfer), for slow lossy radios. Listening anywhere but
         loopback (udpin:0.0.0.0:14550) or broadcasting needs ``allow_remote``.
         """
-        link = parse_link_url(url, baud)
-        if link.reaches_other_machines:
-            if not allow_remote:
-                raise ConfigError(
-                    f"{url}: listens on {link.host or 'the network'}, reachable from other machines; "
-                    "pass --allow-remote (allow_remote=True) to do so, or listen on 127.0.0.1"
-                )
-            log.warning("%s: listening where other machines can reach the bridge", url)
-        key = None
-        if signing_key is not None:
-            key = signing_key if isinstance(signing_key, bytes) else load_signing_key(signing_key)
-            if len(key) != 32:
-                raise ConfigError("a signing key is 32 bytes")
-        conn = open_connection(link, url, source_system, source_component)
-        if key is not None:
-            conn.setup_signing(key, sign_outgoing=True)
+        conn = open_checked(
+            url, baud, source_system, source_component, signing_key=signing_key, allow_remote=allow_remote
+        )
         probe = Beater(conn, threading.Lock())
         probe.start()
         try:

@@ -19,6 +19,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from bcaca_mav.errors import ConfigError, LinkError
 from bcaca_mav.link import bridge as bridge_module
+from bcaca_mav.link import connection as connection_module
 from bcaca_mav.link.bridge import Bridge, parse_link_url
 from bcaca_mav.link.connection import local_address_for, open_connection
 from bcaca_mav.mission.items import MissionItem, MissionType
@@ -114,11 +115,11 @@ def test_the_bridge_binds_loopback_when_the_vehicle_is_on_loopback() -> None:
                                  "udpbcast:192.168.1.255:14550"])
 def test_listening_beyond_loopback_needs_allow_remote(url: str, monkeypatch, caplog) -> None:
     opened = []
-    monkeypatch.setattr(bridge_module, "open_connection", lambda link, *a: opened.append(link) or _Refused())
+    monkeypatch.setattr(connection_module, "open_connection", lambda link, *a: opened.append(link) or _Refused())
     with pytest.raises(ConfigError, match="allow-remote"):
         Bridge.connect(url, timeout_s=0.1)
     assert opened == []  # refused before any socket exists
-    with caplog.at_level(logging.WARNING, logger="bcaca_mav.link.bridge"), pytest.raises(LinkError):
+    with caplog.at_level(logging.WARNING, logger="bcaca_mav.link.connection"), pytest.raises(LinkError):
         Bridge.connect(url, timeout_s=0.1, allow_remote=True)
     assert opened and "other machines" in caplog.text
 
