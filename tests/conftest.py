@@ -1,6 +1,15 @@
+import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# Property tests draw the same examples on every run, so that a failure in CI is
+# the failure a developer gets back on their machine. BCACA_HYPOTHESIS_PROFILE=explore
+# draws new examples each run (and keeps failing ones in .hypothesis/), to look for more.
+settings.register_profile("repeatable", derandomize=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("BCACA_HYPOTHESIS_PROFILE", "repeatable"))
 
 REPO = Path(__file__).resolve().parents[1]
 MISSIONS = REPO / "missions"

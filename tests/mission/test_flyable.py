@@ -145,8 +145,22 @@ def test_arcs_are_tangent_and_of_the_radius():
     assert turn_toward(np.array([0.0, 0.0]), np.array([1.0, 0.0]), np.array([0.0, 5.0]), 10.0) is None
 
 
+@st.composite
+def plane_legs(draw):
+    """2-5 legs longer than 50 m with turns under 150 degrees, built leg by leg (drawing
+    free points and filtering them threw most draws away)."""
+    heading = draw(st.floats(-math.pi, math.pi))
+    pts = [(draw(st.floats(-1000, 1000)), draw(st.floats(-1000, 1000)))]
+    for i in range(draw(st.integers(2, 5))):
+        if i:
+            heading += math.radians(draw(st.floats(-149.0, 149.0)))
+        length = draw(st.floats(51.0, 800.0))
+        pts.append((pts[-1][0] + length * math.cos(heading), pts[-1][1] + length * math.sin(heading)))
+    return pts
+
+
 @settings(max_examples=40, deadline=None)
-@given(st.lists(st.tuples(st.floats(-1000, 1000), st.floats(-1000, 1000)), min_size=3, max_size=6))
+@given(plane_legs())
 def test_plane_track_switches_where_param2_says_and_stays_near_the_legs(points):
     pts = np.array(points)
     legs = np.hypot(*np.diff(pts, axis=0).T)
@@ -165,9 +179,13 @@ def test_plane_track_switches_where_param2_says_and_stays_near_the_legs(points):
     for i, a in enumerate(angles, start=1):
         assert track.switch_m[i] == pytest.approx(k.turn_room_m(a))
         # The last sample flown toward waypoint i is where the autopilot switched:
-        # within param2 of it, or just past it.
+        # within param2 of it, or just past it, that is across the turn's bisector,
+        # as far to the side as the plane still was off its leg.
         last = track.points_xy[np.flatnonzero(track.toward == i)[-1]]
-        assert np.hypot(*(last - pts[i])) <= max(track.switch_m[i], 0.0) + step + 1e-6 or a < 1.0
+        along = (pts[i] - pts[i - 1]) / np.hypot(*(pts[i] - pts[i - 1]))
+        rel = last - pts[i - 1]
+        off_leg = abs(float(along[0] * rel[1] - along[1] * rel[0]))
+        assert np.hypot(*(last - pts[i])) <= max(track.switch_m[i], 0.0) + step + 1.5 * off_leg + 1e-6 or a < 1.0
     # The L1 law overshoots a leg by a fraction of its turn radius, never by a circle.
     from shapely.geometry import LineString, Point
 
