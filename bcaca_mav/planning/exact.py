@@ -41,6 +41,7 @@ from bcaca_mav.planning.moves import (
 from bcaca_mav.planning.result import PlanResult
 
 SQRT2 = math.sqrt(2.0)
+_START = 5  # "previous turn" of the first leg: the start's room applies
 
 
 def octile(a: Cell, b: Cell) -> float:
@@ -236,9 +237,6 @@ def _no_path(start: Cell, goal: Cell, rules: MoveRules) -> NoPathError:
         f"no path from {start} to {goal} with turns of at most {rules.max_turn_deg} degrees"
         f"{'' if rules.corner_cutting else ' and no corner cutting'}{extra}"
     )
-
-
-_START = 5  # "previous turn" of the first leg: the start's room applies
 
 
 def plan_exact(
