@@ -104,7 +104,8 @@ _RESTARTABLE = frozenset({MissionResult.OPERATION_CANCELLED, MissionResult.ERROR
 _SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 #: How often arm() asks again while the vehicle is not ready (its PreArm checks fail).
 ARM_RETRY_S = 1.0
-#: After the disarm, how long monitor() still listens for the vehicle's landed state.
+#: After the disarm, how long monitor() still listens for the vehicle's landed state
+#: and its last words ("Disarming motors" can come after the disarmed heartbeat).
 LANDED_SETTLE_S = 1.5
 # A stream request the vehicle does not answer is not worth the full command
 # timeout: the monitor then falls back to REQUEST_DATA_STREAM.
@@ -790,9 +791,14 @@ class Bridge:
                     timed_out = True
                     break
                 self._pump_once(min(0.2, left))
-            # The disarm can come a moment before the vehicle says it is on the ground.
+            # The disarm can come a moment before the vehicle says it is on the ground,
+            # and its STATUSTEXT about it a moment after: listen until the next heartbeat.
             settle_end = min(deadline, time.monotonic() + LANDED_SETTLE_S)
-            while tracker.ended and not tracker.landed and time.monotonic() < settle_end:
+            while (
+                tracker.ended
+                and (not tracker.landed or tracker.heartbeats_after_end == 0)
+                and time.monotonic() < settle_end
+            ):
                 self._pump_once(min(0.2, settle_end - time.monotonic()))
         finally:
             self._tracker, self._listener = None, None

@@ -162,6 +162,7 @@ class FlightTracker:
         self.armed = armed
         self.flew = armed
         self.ended = False
+        self.heartbeats_after_end = 0  # the vehicle's last words come before the next one
         self.last_seq: int | None = None
         self.mission_mode: int | None = None
         self.reached: list[int] = []
@@ -208,7 +209,9 @@ class FlightTracker:
                 on_ground = msg.system_status == mavlink.MAV_STATE_STANDBY
                 events += self._ground(on_ground, "on the ground" if on_ground else "in the air", "HEARTBEAT system_status")
         self.armed = armed
-        if self.flew and not armed:
+        if self.ended:
+            self.heartbeats_after_end += 1
+        elif self.flew and not armed:
             self.ended = True
         return events
 

@@ -72,7 +72,10 @@ class UdpVehicle:
         for msg in msgs:
             if isinstance(msg, _Disarm):
                 self.armed = False
-                msg = self._heartbeat()
+                # ArduPilot's STATUSTEXT about the disarm can trail the heartbeat that shows it.
+                text = mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_INFO, b"Disarming motors")
+                self._send([self._heartbeat(), text])
+                continue
             if self.peer is not None:
                 self.sock.sendto(msg.pack(self.mav), self.peer)
                 self.mav.seq = (self.mav.seq + 1) % 256
@@ -350,6 +353,8 @@ def test_fly_and_monitor_until_disarmed():
     assert len(report.track) == 5 and report.distance_m > 0
     assert [e.seq for e in events if isinstance(e, ItemReached)] == [0, 1, 2, 3]
     assert any(isinstance(e, Position) for e in events)
+    # The vehicle's last words, after the heartbeat that showed the disarm, are in the report.
+    assert "Disarming motors" in [t.text for t in report.status_texts]
 
 
 def test_monitor_times_out(px4):
