@@ -28,10 +28,11 @@ the paper's structure does with perfect knowledge. The default planner
 ``bcaca`` (colony.py) uses only what the paper gives an ant. Each change of
 the guided mode is marked "Guided mode:" below.
 
-Everything that does not depend on the ant (sector obstacle counts and
-distances per cell and direction, goal terms, the likelihood of every
-(cell, heading) state) is computed once per run with numpy; the m ants of a
-round then step together, each step one table look-up and one draw.
+What does not depend on the ant is computed once per run: per cell and
+direction for the whole map (sector obstacle counts and distances, goal
+terms), per (cell, heading) state the first time an ant is in it (the
+likelihood and the next state). The m ants of a round then step together,
+each step one table look-up and one draw.
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ import math
 import time
 from dataclasses import replace
 
+import numba
 import numpy as np
 
 from bcaca_mav.errors import NoPathError
@@ -73,12 +75,23 @@ logger = logging.getLogger(__name__)
 GOAL_TEMPERATURE_CELLS = 1 / 6
 #: Offsets of the absorbing states after the last real state.
 _ARRIVED, _BACK, _STUCK = 0, 1, 2
+_DR, _DC = DIR_ROW.copy(), DIR_COL.copy()  # constants of the compiled row fill
+#: Rows of per-state tables at first; doubled as ants reach more states.
+_FIRST_ROWS = 1 << 12
 #: Guided mode: max-min pheromone bounds, as a ratio tau_max / tau_min.
 PHEROMONE_RANGE = 20.0
 
 
 class _Colony:
-    """One planner run's tables: candidates, likelihoods, pheromone."""
+    """One planner run's tables: candidates, likelihoods, pheromone.
+
+    What depends on a cell and a move only (the moves the map allows, the
+    obstacle terms, the goal term's parts) is computed for the whole map up
+    front; what depends on the heading too (the likelihood and the next state
+    of each (cell, heading) state) is filled in the first time an ant is in
+    that state. Those rows are nine times the map's cells times eight moves,
+    most of which no ant ever visits: filled on demand, a run's memory and
+    time follow the states its ants reach."""
 
     def __init__(self, grid: GridMap, start: Cell, goal: Cell, rules: MoveRules,
                  params: BcacaParams, rng: np.random.Generator):
@@ -86,7 +99,8 @@ class _Colony:
         self.rules, self.params, self.rng = rules, params, rng
         self.paper = params.mode == "paper"
         rows, cols = grid.shape
-        n = rows * cols * 9
+        cells = rows * cols
+        self.n_states = n = cells * 9
         mask = move_mask(grid, rules)
         if not self.paper:
             # Guided mode: no move back into the start cell. The paper counts
@@ -98,9 +112,7 @@ class _Colony:
                 r0, c0 = start[0] - dr, start[1] - dc
                 if 0 <= r0 < rows and 0 <= c0 < cols:
                     mask[r0, c0, k] = False
-        turn_ok = allowed_turns(rules)
-        # candidates[r, c, h, k]: move k is possible from (r, c) with heading h.
-        candidates = mask[:, :, None, :] & turn_ok[None, None, :, :]
+        self.turn_ok = allowed_turns(rules)
 
         self.ctg = None
         if not self.paper:
@@ -110,7 +122,9 @@ class _Colony:
             # says which states those are before any ant walks.
             self.ctg = cost_to_go(grid, goal, rules, mask)
             next_ctg = shift_to_move(self.ctg[:, :, :8], np.inf)  # entered by k
-            candidates &= np.isfinite(next_ctg)[:, :, None, :]
+            mask = mask & np.isfinite(next_ctg)
+        # move_ok[cell, k]: move k may leave the cell (before the turn limit).
+        self.move_ok = mask.reshape(cells, 8)
 
         f2, f3 = obstacle_terms(grid, params.rr, params.half_angle_deg, params.d0_cells)  # eqs. 7-8
         a1, a2, a3 = params.alphas
@@ -118,7 +132,8 @@ class _Colony:
             rr_, cc_ = np.mgrid[0:rows, 0:cols]
             f1_cell = 1.0 / np.maximum(np.hypot(rr_ - goal[0], cc_ - goal[1]), 1e-12)  # eq. 6
             f1 = shift_to_move(np.repeat(f1_cell[:, :, None], 8, axis=2), 0.0)
-            f = (a1 * f1 + a2 * f2 + a3 * f3)[:, :, None, :] * candidates              # eq. 9
+            self.cell_f = (a1 * f1 + a2 * f2 + a3 * f3).reshape(cells, 8)                # eq. 9
+            self.through, self.here = np.empty((0, 8)), np.empty((0, 9))
         else:
             # Guided mode: a relative goal term. 1/dist(W, End) differs by a
             # few percent between neighbours and ignores obstacles, so it
@@ -129,36 +144,57 @@ class _Colony:
             # Dead states are no candidates anyway; finite stand-ins keep inf - inf
             # out, and regret >= 0 for every move within the turn limit, so the
             # clip only touches moves the candidates mask drops.
-            through = STEP_LENGTH + np.where(np.isfinite(next_ctg), next_ctg, 1e9)    # (rows, cols, 8)
-            here = np.where(np.isfinite(self.ctg), self.ctg, 0.0)                     # (rows, cols, 9)
-            regret = np.maximum(through[:, :, None, :] - here[:, :, :, None], 0.0)
-            # f1 ** a1 of the geometric mean below, folded into the exponent.
-            f1_weighted = np.exp(regret * (-a1 / GOAL_TEMPERATURE_CELLS))
+            self.through = (STEP_LENGTH + np.where(np.isfinite(next_ctg), next_ctg, 1e9)).reshape(cells, 8)
+            self.here = np.where(np.isfinite(self.ctg), self.ctg, 0.0).reshape(cells, 9)
             # Guided mode: a weighted geometric mean instead of the sum of
             # eq. 9. With the sum, f2 and f3 are ~1 in open space, so every
             # candidate gets f >= a2 + a3 and the goal term can at most
             # change odds 1.5:1: ants random-walk. As a product each term
             # can veto a move and the obstacle terms still shape the choice.
-            obstacle = (f2 ** a2) * (f3 ** a3)
-            f = f1_weighted * (obstacle[:, :, None, :] * candidates)
-        f = f.reshape(n, 8)
-        # An ant next to the goal enters it: f1 = 1/dist is infinite there.
-        for k, (dr, dc) in enumerate(DIRECTIONS):
-            r0, c0 = goal[0] - dr, goal[1] - dc
-            if 0 <= r0 < rows and 0 <= c0 < cols:
-                states = (r0 * cols + c0) * 9 + np.flatnonzero(candidates[r0, c0, :, k])
-                f[states] = 0.0
-                f[states, k] = 1.0
-        total = f.sum(axis=1, keepdims=True)
-        likelihood = np.ones((n + 3, 8))  # the absorbing states' rows are never used
-        np.divide(f, total, out=likelihood[:n], where=total > 0)                          # eq. 10
-        likelihood[:n][total[:, 0] <= 0] = 0.0
-        self.likelihood = likelihood
+            self.cell_f = ((f2 ** a2) * (f3 ** a3)).reshape(cells, 8)
+        # The cells next to the goal and the start, and the move that enters it.
+        self.toward_goal = self._toward(goal)
+        self.toward_start = self._toward(start)
+        # Rows per state, filled the first time an ant is in the state, stored
+        # compactly in the order filled: slot[state] is the row (-1 before).
+        # Rows 0-2 are the absorbing states after the real ones: arrived
+        # (entered the goal), back (entered the start again: lost, as the paper
+        # counts it) and stuck (no candidate left: lost).
+        self.slot = np.full(n + 3, -1, dtype=np.int32)
+        self.slot[n:] = np.arange(3, dtype=np.int32)
+        self.used = np.array([3], dtype=np.int64)
+        self.likelihood = np.ones((_FIRST_ROWS, 8))  # the absorbing rows' are never used
+        self.transitions = np.empty((_FIRST_ROWS, 8), dtype=np.int32)
+        self.transitions[:3] = np.arange(n, n + 3, dtype=np.int32)[:, None]
+        self.target_cell = np.zeros((_FIRST_ROWS, 8), dtype=np.int32)
         self.tau = np.ones((rows, cols))
         self.q = float(params.ants) if params.q is None else params.q
-        self.transitions, self.target_cell = self._transitions(candidates.reshape(n, 8))
         self.best_path: list[Cell] | None = None
         self.best_length = math.inf
+
+    def _toward(self, end: Cell) -> np.ndarray:
+        """int (cells,): the move from each cell into ``end``, -1 where none."""
+        rows, cols = self.grid.shape
+        toward = np.full(rows * cols, -1, dtype=np.int64)
+        for k in range(8):
+            r0, c0 = end[0] - DIR_ROW[k], end[1] - DIR_COL[k]
+            if 0 <= r0 < rows and 0 <= c0 < cols:
+                toward[r0 * cols + c0] = k
+        return toward
+
+    def ensure(self, state: np.ndarray) -> np.ndarray:
+        """The rows of the given states, filling those no ant has been in yet."""
+        rows = np.empty(state.shape[0], dtype=np.int32)
+        while not _fill_rows(
+            state, self.n_states, self.grid.cols, self.move_ok, self.turn_ok, self.cell_f, self.through, self.here,
+            -self.params.alphas[0] / GOAL_TEMPERATURE_CELLS, self.toward_goal, self.toward_start,
+            self.slot, self.used, self.likelihood, self.transitions, self.target_cell, rows,
+        ):
+            grown = 2 * self.likelihood.shape[0]
+            self.likelihood = _grown(self.likelihood, grown)
+            self.transitions = _grown(self.transitions, grown)
+            self.target_cell = _grown(self.target_cell, grown)
+        return rows
 
     def posterior(self, state: np.ndarray) -> np.ndarray:
         """(len(state), 8) posterior over the moves of the given states (eq. 11).
@@ -169,35 +205,11 @@ class _Colony:
         Computed only for the states the ants are in, so pheromone changes
         cost nothing per round.
         """
-        joint = self.likelihood[state] * self.tau.ravel()[self.target_cell[state]]
+        at = self.ensure(state)
+        joint = self.likelihood[at] * self.tau.ravel()[self.target_cell[at]]
         evidence = joint.sum(axis=1, keepdims=True)
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.where(evidence > 0, joint / evidence, 0.0)
-
-    def _transitions(self, possible: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """int (states + 3, 8) twice: the state an ant is in after move k, and
-        the cell that move enters (clipped into the map where the move is
-        impossible; its likelihood is 0 there). States are cell * 9 + heading,
-        followed by three absorbing ones: arrived (entered the goal), back
-        (entered the start again: lost, as the paper counts it) and stuck (no
-        candidate left: lost)."""
-        rows, cols = self.grid.shape
-        n = rows * cols * 9
-        arrived, back, stuck = n + _ARRIVED, n + _BACK, n + _STUCK
-        offset = (DIR_ROW * cols + DIR_COL).astype(np.int32)
-        cell = np.arange(rows * cols, dtype=np.int32).repeat(9)
-        target = cell[:, None] + offset[None, :]
-        nxt = np.where(possible, target * 9 + np.arange(8, dtype=np.int32), stuck)
-        for end_cell, absorbing in ((self.start, back), (self.goal, arrived)):
-            for k in range(8):
-                r0, c0 = end_cell[0] - DIR_ROW[k], end_cell[1] - DIR_COL[k]
-                if 0 <= r0 < rows and 0 <= c0 < cols:
-                    states = slice((r0 * cols + c0) * 9, (r0 * cols + c0) * 9 + 9)
-                    nxt[states, k] = np.where(possible[states, k], absorbing, stuck)
-        absorbing_rows = np.repeat(np.array([[arrived], [back], [stuck]], dtype=np.int32), 8, axis=1)
-        np.clip(target, 0, rows * cols - 1, out=target)
-        return (np.vstack([nxt, absorbing_rows]),
-                np.vstack([target, np.zeros((3, 8), dtype=np.int32)]))
 
     def run_round(self) -> tuple[list[Cell] | None, float, int, list[Cell] | None]:
         """Fly the m ants of one round together. Returns the round's best path
@@ -206,9 +218,8 @@ class _Colony:
         p = self.params
         m = p.ants
         rows, cols = self.grid.shape
-        n = rows * cols * 9
-        nxt = self.transitions
-        likelihood, tau, target = self.likelihood, self.tau.ravel(), self.target_cell
+        n = self.n_states
+        tau = self.tau.ravel()
         h0 = NO_HEADING if self.rules.start_heading is None else self.rules.start_heading
         state = np.full(m, (self.start[0] * cols + self.start[1]) * 9 + h0, dtype=np.int32)
         budget = move_budget(p, (rows, cols))
@@ -216,9 +227,10 @@ class _Colony:
         history[0] = state
         steps = budget
         for step in range(1, budget + 1):
+            at = self.ensure(state)
             # Unnormalised posterior (see posterior()): the draw and the argmax
             # do not need the evidence.
-            row = likelihood[state] * tau[target[state]]
+            row = self.likelihood[at] * tau[self.target_cell[at]]
             if self.paper:
                 # eq. 12: the largest posterior; exact ties are broken at random
                 # rather than always towards the first direction.
@@ -231,7 +243,7 @@ class _Colony:
                 cum = np.cumsum(row, axis=1)
                 u = self.rng.random(m) * cum[:, 7]
                 k = (cum < u[:, None]).sum(axis=1)
-            state = nxt[state, k]
+            state = self.transitions[at, k]
             history[step] = state
             if step % 8 == 0 and (state >= n).all():
                 steps = step
@@ -290,6 +302,69 @@ class _Colony:
         if self.best_path:
             tau_max = self.q / path_length(self.best_path)
             np.clip(self.tau, tau_max / PHEROMONE_RANGE, tau_max, out=self.tau)
+
+
+def _grown(rows: np.ndarray, size: int) -> np.ndarray:
+    out = np.empty((size, *rows.shape[1:]), dtype=rows.dtype)
+    out[: rows.shape[0]] = rows
+    return out
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _fill_rows(
+    states, n, cols, move_ok, turn_ok, cell_f, through, here, goal_exponent, toward_goal, toward_start,
+    slot, used, likelihood, transitions, target_cell, rows,
+):  # pragma: no cover - compiled
+    """rows[i]: the row of states[i], filled first for a state no ant has been
+    in yet: the likelihood of each move (eqs. 9-10; in guided mode the goal term
+    exp(-regret / T) ** a1 times the obstacle terms), the state it leads to and
+    the cell it enters (clipped into the map where the move is impossible: its
+    likelihood is 0 there). ``through`` empty: paper mode, cell_f holds eq. 9.
+    False when the row arrays are full (the caller grows them and calls again)."""
+    guided = through.shape[0] > 0
+    last_cell = move_ok.shape[0] - 1
+    for i in range(states.shape[0]):
+        s = states[i]
+        if slot[s] >= 0:
+            rows[i] = slot[s]
+            continue
+        at = used[0]
+        if at == likelihood.shape[0]:
+            return False
+        used[0] += 1
+        slot[s] = at
+        rows[i] = at
+        cell, heading = s // 9, s % 9
+        r, c = cell // cols, cell % cols
+        into_goal, into_start = toward_goal[cell], toward_start[cell]
+        for k in range(8):
+            ok = move_ok[cell, k] and turn_ok[heading, k]
+            f = cell_f[cell, k] if ok else 0.0
+            if guided and ok:
+                regret = max(through[cell, k] - here[cell, heading], 0.0)
+                f = math.exp(regret * goal_exponent) * f
+            likelihood[at, k] = f
+            target = (r + _DR[k]) * cols + (c + _DC[k])
+            if not ok:
+                transitions[at, k] = n + _STUCK
+            elif k == into_goal:
+                transitions[at, k] = n + _ARRIVED
+            elif k == into_start:
+                transitions[at, k] = n + _BACK
+            else:
+                transitions[at, k] = target * 9 + k
+            target_cell[at, k] = min(max(target, 0), last_cell)
+        if into_goal >= 0 and move_ok[cell, into_goal] and turn_ok[heading, into_goal]:
+            # An ant next to the goal enters it: f1 = 1/dist is infinite there.
+            for k in range(8):
+                likelihood[at, k] = 0.0
+            likelihood[at, into_goal] = 1.0
+        total = 0.0
+        for k in range(8):
+            total += likelihood[at, k]
+        for k in range(8):
+            likelihood[at, k] = likelihood[at, k] / total if total > 0 else 0.0
+    return True
 
 
 def corridor_search(grid: GridMap, path: list[Cell], rules: MoveRules, width: int = 2) -> list[Cell]:

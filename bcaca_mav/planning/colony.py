@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import logging
 import math
+import mmap
 import time
 from dataclasses import dataclass
 
@@ -162,6 +163,15 @@ def board(grid: GridMap, start: Cell, goal: Cell, rules: MoveRules, params: Colo
     )
 
 
+def untouched_zeros(n: int) -> np.ndarray:
+    """float (n,) of zeros whose memory is committed 4 kB at a time, where it is
+    first written. numpy asks the kernel for huge pages for large arrays, so a
+    first write commits 2 MB; ants writing along their paths over a large map
+    would then commit nearly all of it."""
+    buffer = mmap.mmap(-1, max(1, n * 8))
+    return np.frombuffer(buffer, dtype=np.float64, count=n)
+
+
 @dataclass
 class Memory:
     """What the colony has learned, shared by every ant of every round. All
@@ -196,13 +206,13 @@ class Memory:
     def fresh(cls, grid: GridMap, goal: Cell) -> Memory:
         n = grid.rows * grid.cols
         return cls(
-            cell_learned=np.zeros(n),
-            state_to_go=np.zeros(n * 9),
-            dead=np.zeros(n * 9),
-            mark_slack=np.zeros(n * 9),
-            mark_value=np.zeros(n * 9),
+            cell_learned=untouched_zeros(n),
+            state_to_go=untouched_zeros(n * 9),
+            dead=untouched_zeros(n * 9),
+            mark_slack=untouched_zeros(n * 9),
+            mark_value=untouched_zeros(n * 9),
             tau=np.ones(n),
-            sensed=np.zeros(n * 8),
+            sensed=untouched_zeros(n * 8),
             start_dead=np.zeros(1, dtype=np.bool_),
         )
 
