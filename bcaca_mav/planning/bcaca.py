@@ -184,7 +184,9 @@ class _Colony:
 
     def ensure(self, state: np.ndarray) -> np.ndarray:
         """The rows of the given states, filling those no ant has been in yet."""
-        rows = np.empty(state.shape[0], dtype=np.int32)
+        rows = self.slot[state]
+        if rows.min() >= 0:
+            return rows  # the common case once ants retrace the colony's paths
         while not _fill_rows(
             state, self.n_states, self.grid.cols, self.move_ok, self.turn_ok, self.cell_f, self.through, self.here,
             -self.params.alphas[0] / GOAL_TEMPERATURE_CELLS, self.toward_goal, self.toward_start,
