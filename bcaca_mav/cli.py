@@ -439,8 +439,8 @@ def cmd_fly(args: argparse.Namespace) -> int:
     result, mission = build_from_config(config, fence=args.fence)
     view = _FlightView(len(mission.items))
     where = args.connect or f"the bundled simulator at {args.speedup:g}x"
-    print(f"planned {result.length_cells:.2f} cells with {result.planner} "
-          f"({result.ants_lost} of {result.ants_total} ants lost); {len(mission.items)} mission items; "
+    print(f"planned {result.length_cells:.2f} cells with {result.planner}{result.ants_lost_note}; "
+          f"{len(mission.items)} mission items; "
           f"flying on {where}", flush=True)
     try:
         report = fly(config, connect_url=args.connect, fence=args.fence, speedup=args.speedup,

@@ -49,8 +49,7 @@ def plan_mission(config: MissionConfig) -> PlanResult:
 def require_path(result: PlanResult, config: MissionConfig) -> PlanResult:
     if not result.success:
         raise NoPathError(f"{config.source}: planner {result.planner} found no path from "
-                          f"{list(config.start)} to {list(config.goal)} "
-                          f"({result.ants_lost} of {result.ants_total} ants lost)")
+                          f"{list(config.start)} to {list(config.goal)}{result.ants_lost_note}")
     return result
 
 

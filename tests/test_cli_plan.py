@@ -74,3 +74,15 @@ def test_console_entry_point_runs_without_traceback(tmp_path: Path) -> None:
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     assert proc.stderr.strip() == f"bcaca-mav: {bad}: map is missing"
+
+
+def test_ants_lost_are_told_only_for_a_planner_with_ants():
+    from bcaca_mav.planning.result import PlanResult
+
+    exact = PlanResult(planner="exact", success=True, path=((0, 0),), length_cells=0.0, turns=0, max_turn_deg=0)
+    colony = PlanResult(
+        planner="bcaca", success=True, path=((0, 0),), length_cells=0.0, turns=0, max_turn_deg=0,
+        ants_lost_per_round=(2, 1, 0), ants_per_round=30,
+    )
+    assert exact.ants_lost_note == ""  # not "(0 of 0 ants lost)"
+    assert colony.ants_lost_note == " (3 of 90 ants lost)"

@@ -42,3 +42,8 @@ class PlanResult:
     @property
     def ants_total(self) -> int:
         return self.ants_per_round * len(self.ants_lost_per_round)
+
+    @property
+    def ants_lost_note(self) -> str:
+        """" (3 of 300 ants lost)" for a colony, "" for a planner without ants."""
+        return f" ({self.ants_lost} of {self.ants_total} ants lost)" if self.ants_total else ""
