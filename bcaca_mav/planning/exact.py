@@ -6,9 +6,12 @@ its leg class says which turns the current straight leg already has room for
 (see ``state_tables``). Among paths of the shortest length it returns one
 with the fewest turns. The heuristic is the exact length without turn limit
 or legs, from one backward pass over the cells: admissible and consistent
-under any of the rules, since every path they allow is a plain path. The
-search itself is compiled (planning/exact_kernel.py); this module turns the
-rules into its tables.
+under any of the rules, since every path they allow is a plain path. Under
+room rules that bound can fall a few percent short, and A* then opens a wide
+band of states; past a budget the search starts again with a bound that keeps
+each turn's room (exact_kernel.leg_heuristic), computed in a band around the
+paths short enough to matter. The search itself is compiled
+(planning/exact_kernel.py); this module turns the rules into its tables.
 
 `cost_to_go` computes the same costs backwards from the goal for every state
 (a bucketed Dijkstra); colony planners use it to know, before any ant walks,
@@ -20,13 +23,20 @@ from __future__ import annotations
 import functools
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from bcaca_mav.errors import NoPathError
 from bcaca_mav.grid import Cell, GridMap
-from bcaca_mav.planning.exact_kernel import astar, backward_costs, cell_costs
+from bcaca_mav.planning.exact_kernel import (
+    astar,
+    backward_costs,
+    cell_costs,
+    cell_costs_from,
+    leg_heuristic,
+    leg_runs,
+)
 from bcaca_mav.planning.moves import (
     DIRECTIONS,
     NO_HEADING,
@@ -81,6 +91,16 @@ class StateTables:
     better: np.ndarray
     start_head: int
     start_class: int
+    # Room rules only (else empty): per (head, cls) the straight moves before the
+    # easiest turn is allowed (-1: none ever, -2: the start's own class) and before
+    # the goal may be reached (-1: never); per (head, move) the forced moves after
+    # that turn in the relaxation of exact_kernel.leg_heuristic (0: not allowed) and
+    # from which of them the goal may be reached; the headings the goal takes.
+    to_turn: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+    to_arrive: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+    forced: np.ndarray = field(default_factory=lambda: np.empty((0, 0), dtype=np.int64))
+    arrive: np.ndarray = field(default_factory=lambda: np.empty((0, 0), dtype=np.int64))
+    goal_heads: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.bool_))
 
 
 def _first_step_at(need: float, step: float) -> int:
@@ -169,6 +189,28 @@ def state_tables(rules: MoveRules) -> StateTables:
                 elif vec[turn_steps(h, k) - 1] == 0:
                     trans[row, k] = class_of[k][(turn_steps(h, k), 1)]
     better = _dominating_classes(vectors, n_class)
+    to_turn = np.full(9 * n_class, -2, dtype=np.int64)
+    to_arrive = np.full(9 * n_class, -1, dtype=np.int64)
+    for h in range(8):
+        for cls in range(1, len(vectors[h])):
+            vec = vectors[h][cls]
+            turns_left = [v for v in vec[:-1] if v >= 0]
+            to_turn[h * n_class + cls] = min(turns_left) if turns_left else -1
+            to_arrive[h * n_class + cls] = vec[-1]
+    finite = [rules.room(s) for s in range(1, limit + 1) if math.isfinite(rules.room(s))]
+    easiest = min(finite, default=0.0)
+    forced = np.zeros((8, 8), dtype=np.int64)
+    arrive = np.zeros((8, 8), dtype=np.int64)
+    for h in range(8):
+        for k in range(8):
+            room = rules.room(turn_steps(h, k))
+            if k == h or not table[h, k] or not math.isfinite(room):
+                continue
+            step = float(STEP_LENGTH[k])
+            forced[h, k] = max(1, _first_step_at(room + easiest, step))
+            at = _first_step_at(room + rules.goal_room_cells, step)
+            arrive[h, k] = max(1, at) if at >= 0 else forced[h, k]
+    goal_heads = np.array([rules.goal_headings is None or h in rules.goal_headings for h in range(8)], dtype=np.bool_)
     return StateTables(
         9,
         n_class,
@@ -178,6 +220,11 @@ def state_tables(rules: MoveRules) -> StateTables:
         better,
         NO_HEADING if rules.start_heading is None else rules.start_heading,
         0,
+        to_turn,
+        to_arrive,
+        forced,
+        arrive,
+        goal_heads,
     )
 
 
@@ -212,19 +259,55 @@ def shortest_path(
     moves = _packed_moves(grid, rules.corner_cutting, rules.clearance_cells) if mask is None else _pack(mask)
     t = state_tables(rules)
     goal_id = goal[0] * cols + goal[1]
+    start_state = ((start[0] * cols + start[1]) * t.n_head + t.start_head) * t.n_class + t.start_class
+    search = functools.partial(
+        astar, moves, grid.rows, cols, start_state, goal_id, t.n_head, t.n_class, t.trans, t.next_head, t.goal_ok, t.better
+    )
     # The heuristic: the exact length without turn limit or legs, from one
     # backward pass over the cells. Far closer than the octile distance on a
     # cluttered map (a tenth to a hundredth of the states touched), and it
     # prunes every cell the goal cannot be reached from at all.
     to_go = cell_costs(moves, grid.rows, cols, goal_id)
-    start_state = ((start[0] * cols + start[1]) * t.n_head + t.start_head) * t.n_class + t.start_class
-    states, length, _, _ = astar(
-        moves, grid.rows, cols, start_state, goal_id, t.n_head, t.n_class, t.trans, t.next_head, t.goal_ok, t.better, to_go
-    )
+    plain = (np.empty(0), np.empty(0, dtype=np.uint8), np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64))
+    budget = max(PLAIN_MIN_STATES, int(PLAIN_STATES_PER_CELL * grid.rows * cols)) if t.to_turn.size else -1
+    states, length, _, _ = search(to_go, plain, budget)
+    if length < 0:
+        states, length = _search_with_legs(search, t, moves, grid.rows, cols, start, goal_id)
     if states.size == 0:
         raise _no_path(start, goal, rules)
     rows_, cols_ = np.divmod(states // (t.n_head * t.n_class), cols)
     return list(zip(rows_.tolist(), cols_.tolist())), float(length)
+
+
+#: Under room rules A* first runs with the plain length as heuristic, which is
+#: enough when the room seldom binds (a plane on coarse cells), and gives up past
+#: this many states touched per map cell (or PLAIN_MIN_STATES), where the
+#: heuristic that knows the room (_search_with_legs) costs less than going on.
+PLAIN_STATES_PER_CELL = 1 / 16
+PLAIN_MIN_STATES = 50_000
+#: The bands tried for that heuristic, as slack over the plain length (a
+#: fraction of it; inf: the whole map).
+LEG_BAND_SLACK = (0.025, 0.06, 0.15, math.inf)
+
+
+def _search_with_legs(search, t: StateTables, moves: np.ndarray, rows: int, cols: int, start: Cell, goal_id: int):
+    """A* under room rules with exact_kernel.leg_heuristic, a lower bound that
+    keeps each turn's room. It is computed backwards from the goal over the
+    states that a path no longer than a bound can pass through (the plain
+    length from the start to them, plus theirs, within the bound); states
+    outside are no candidates. A path found within the bound is the shortest;
+    else the bound was too tight and grows."""
+    from_start = cell_costs_from(moves, rows, cols, start[0] * cols + start[1])
+    runs = leg_runs(moves, rows, cols)
+    plain_length = from_start[goal_id]
+    states, length = np.empty(0, dtype=np.int64), math.inf
+    for slack in LEG_BAND_SLACK:
+        bound = plain_length * (1.0 + slack) + 2.0
+        relaxed = leg_heuristic(moves, runs, rows, cols, goal_id, t.forced, t.arrive, t.goal_heads, from_start, bound)
+        states, length, _, _ = search(np.empty(0), (relaxed, runs, t.to_turn, t.to_arrive), -1)
+        if length <= bound:
+            break
+    return states, length
 
 
 def _no_path(start: Cell, goal: Cell, rules: MoveRules) -> NoPathError:

@@ -14,7 +14,10 @@ with a turn limit and leg classes has billions of states, and A*, guided by
 the exact length without turn limit or legs (``cell_costs``), reaches a band
 around the path. Memory grows with the area searched (16 bytes a state of a
 reached tile, plus the heap), not with the map; the states of neighbouring
-cells share cache lines.
+cells share cache lines. Under room rules A* can instead take a bound per
+state (``leg_heuristic`` read through ``_leg_bound``): 8 bytes per (cell,
+heading) of the map and one byte of straight-run length, filled only in the
+band of states a short enough path can pass through.
 
 Compiled with ``cache=True``: the compilation is paid once per installation,
 and each process pays only the cache load on its first call.
@@ -114,6 +117,8 @@ def astar(
     goal_ok: np.ndarray,
     better: np.ndarray,
     to_go: np.ndarray,
+    legs: tuple,
+    max_touched: int,
 ):
     """A* from ``start_state`` to any state on ``goal_cell`` whose (head, cls)
     ``goal_ok`` accepts.
@@ -126,7 +131,10 @@ def astar(
     does, and more (-1 pads): a state is not pushed nor expanded when one of
     those was reached at no greater length, which keeps the search exact.
     to_go: per cell, a heuristic that is consistent under every allowed move,
-    inf where the goal cannot be reached.
+    inf where the goal cannot be reached. legs: (relaxed, runs, to_turn,
+    to_arrive) of ``leg_heuristic`` for a heuristic per state instead, which
+    knows the room the legs need; empty arrays to use to_go. max_touched:
+    give up (length -1) once more states than that were touched (-1: never).
 
     Returns (states of the path from the start, its length, states touched,
     bytes of state storage); an empty path when the goal cannot be reached."""
@@ -159,7 +167,11 @@ def astar(
     g[base + start_state - cell * per_cell] = 0.0
     back[base + start_state - cell * per_cell] = -1
     touched = 1
-    _heap_push(hf, ht, hg, hs, 0, to_go[cell], 0, 0.0, start_state)
+    relaxed, runs, to_turn, to_arrive = legs
+    by_state = relaxed.size > 0
+    goal_r, goal_c = goal_cell // cols, goal_cell % cols
+    h0 = 0.0 if by_state else to_go[cell]  # the start's own state: any lower bound, 0
+    _heap_push(hf, ht, hg, hs, 0, h0, 0, 0.0, start_state)
     n = 1
     end = -1
     while n > 0:
@@ -187,7 +199,11 @@ def astar(
                 continue
             nr, nc = r + dr8[k], c + dc8[k]
             ncell = nr * cols + nc
-            hn = to_go[ncell]
+            nhc = next_head[k] * n_class + cls
+            if by_state:
+                hn = _leg_bound(nr, nc, cols, next_head[k], nhc, goal_r, goal_c, goal_ok, relaxed, runs, to_turn, to_arrive)
+            else:
+                hn = to_go[ncell]
             if hn == np.inf:
                 continue
             tile = (nr >> _TILE_BITS) * tiles_c + (nc >> _TILE_BITS)
@@ -199,13 +215,14 @@ def astar(
                 tile_block[tile] = n_blocks
                 n_blocks += 1
             nbase = tile_block[tile] * block + (((nr & (_TILE - 1)) << _TILE_BITS) | (nc & (_TILE - 1))) * per_cell
-            nhc = next_head[k] * n_class + cls
             ng = gs + step8[k]
             nt = ts + (1 if head < 8 and k != head else 0)
             if _no_better(g, turns, nbase + nhc, ng, nt) or _dominated(g, turns, nbase, better, nhc, ng, nt):
                 continue
             if g[nbase + nhc] == np.inf:
                 touched += 1
+                if 0 <= max_touched < touched:
+                    return np.empty(0, dtype=np.int64), -1.0, touched, n_blocks * block * 16 + hf.size * 32
             g[nbase + nhc] = ng
             turns[nbase + nhc] = nt
             back[nbase + nhc] = k * per_cell + hc
@@ -315,24 +332,40 @@ def cell_costs(moves: np.ndarray, rows: int, cols: int, goal_cell: int) -> np.nd
     goal cannot be reached). A lower bound under any stricter rules over the
     same moves, and consistent under every move, hence a heuristic for them.
     The same bucketed Dijkstra as ``backward_costs``, over cells."""
-    step8 = np.array([1.0, SQRT2, 1.0, SQRT2, 1.0, SQRT2, 1.0, SQRT2])
     offset = np.array([1, 1 - cols, -cols, -cols - 1, -1, cols - 1, cols, cols + 1])
-    n_cells = rows * cols
     # incoming[y] bit k: the move k into y from y - offset[k] is allowed. The
     # backward search then needs no bounds checks nor divisions per cell.
-    incoming = np.zeros(n_cells, dtype=np.uint8)
-    for x in range(n_cells):
+    incoming = np.zeros(rows * cols, dtype=np.uint8)
+    for x in range(rows * cols):
         bits = moves[x]
         if bits:
             for k in range(8):
                 if (bits >> k) & 1:
                     incoming[x + offset[k]] |= np.uint8(1 << k)
+    return _cell_dijkstra(incoming, -offset, goal_cell)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def cell_costs_from(moves: np.ndarray, rows: int, cols: int, start_cell: int) -> np.ndarray:
+    """float (rows * cols,): the exact length from the start to each cell over
+    the allowed moves, with no turn limit and no legs (inf where it cannot be
+    reached): a lower bound on the length of any path's part up to the cell."""
+    offset = np.array([1, 1 - cols, -cols, -cols - 1, -1, cols - 1, cols, cols + 1])
+    return _cell_dijkstra(moves, offset, start_cell)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _cell_dijkstra(bits_of: np.ndarray, offset: np.ndarray, source: int) -> np.ndarray:
+    """Lengths from ``source`` over the cells, where bit k of bits_of[y] says a
+    step of length step8[k] leads from y to y + offset[k]."""
+    step8 = np.array([1.0, SQRT2, 1.0, SQRT2, 1.0, SQRT2, 1.0, SQRT2])
+    n_cells = bits_of.shape[0]
     dist = np.full(n_cells, np.inf)
     done = np.zeros(n_cells, dtype=np.bool_)
     stacks = np.empty((3, 1024), dtype=np.int64)
     sizes = np.zeros(3, dtype=np.int64)
-    dist[goal_cell] = 0.0
-    stacks[0, 0] = goal_cell
+    dist[source] = 0.0
+    stacks[0, 0] = source
     sizes[0] = 1
     bucket = 0
     while sizes[0] + sizes[1] + sizes[2] > 0:
@@ -344,11 +377,11 @@ def cell_costs(moves: np.ndarray, rows: int, cols: int, goal_cell: int) -> np.nd
                 continue
             done[y] = True
             dy = dist[y]
-            bits = incoming[y]
+            bits = bits_of[y]
             for k in range(8):
                 if not (bits >> k) & 1:
                     continue
-                x = y - offset[k]
+                x = y + offset[k]
                 nd = dy + step8[k]
                 if done[x] or nd >= dist[x]:
                     continue
@@ -360,3 +393,161 @@ def cell_costs(moves: np.ndarray, rows: int, cols: int, goal_cell: int) -> np.nd
                 sizes[t] += 1
         bucket += 1
     return dist
+
+
+@numba.njit(cache=True, error_model="numpy")
+def leg_runs(moves: np.ndarray, rows: int, cols: int) -> np.ndarray:
+    """uint8 (cells * 8,): how many moves k in a row may be made from the cell
+    (capped at 255)."""
+    dr8 = np.array([0, -1, -1, -1, 0, 1, 1, 1])
+    dc8 = np.array([1, 1, 0, -1, -1, -1, 0, 1])
+    runs = np.zeros(rows * cols * 8, dtype=np.uint8)
+    for k in range(8):
+        # The cell a move leads to is filled before the cell it leaves.
+        for i in range(rows):
+            r = rows - 1 - i if dr8[k] > 0 else i
+            for j in range(cols):
+                c = cols - 1 - j if dc8[k] > 0 else j
+                x = r * cols + c
+                if (moves[x] >> k) & 1:
+                    ahead = runs[((r + dr8[k]) * cols + c + dc8[k]) * 8 + k]
+                    runs[x * 8 + k] = ahead + 1 if ahead < 255 else 255
+    return runs
+
+
+@numba.njit(cache=True, error_model="numpy")
+def leg_heuristic(
+    moves: np.ndarray, runs: np.ndarray, rows: int, cols: int, goal_cell: int, forced: np.ndarray, arrive: np.ndarray,
+    goal_heads: np.ndarray, from_start: np.ndarray, bound: float,
+) -> np.ndarray:
+    """float (cells * 8,): the exact remaining length from (cell, h) to the goal
+    in a relaxation of the room rules, for ``_leg_bound``.
+
+    In the relaxation a state (cell, h), h the move that entered the cell, may
+    go straight or turn into any k the turn limit allows; a turn is followed by
+    forced[h, k] straight moves (the room of the turn plus that of the easiest
+    next one; 0: the turn is never allowed) and the state is free again. The
+    goal may be reached in a free state whose heading goal_heads allows, or
+    within a turn's forced moves from arrive[h, k] on. Every path under the room
+    rules keeps these rules, so the length is a lower bound; it is computed by
+    the bucketed Dijkstra of backward_costs, backwards from the goal, with
+    buckets one cell long (every move costs at least 1).
+
+    Only states x with from_start[x] + length <= bound are kept (inf for the
+    rest), from_start a lower bound on the length from the start to x: no
+    path within the bound passes through the others, nor through a state whose
+    relaxed continuation does. Every state of a path within the bound keeps
+    its exact length."""
+    dr8 = np.array([0, -1, -1, -1, 0, 1, 1, 1])
+    dc8 = np.array([1, 1, 0, -1, -1, -1, 0, 1])
+    step8 = np.array([1.0, SQRT2, 1.0, SQRT2, 1.0, SQRT2, 1.0, SQRT2])
+    longest = 1
+    for h in range(8):
+        for k in range(8):
+            longest = max(longest, forced[h, k])
+    ring = int(math.ceil(longest * SQRT2)) + 2
+    dist = np.full(rows * cols * 8, np.inf)
+    # A state is settled when its bucket comes, at the length it had then; an
+    # entry whose length was lowered since is stale. No flag per state is kept:
+    # a settled state's length is below any it could be offered.
+    stacks = np.empty((ring, 256), dtype=np.int64)
+    sizes = np.zeros(ring, dtype=np.int64)
+    gr, gc = goal_cell // cols, goal_cell % cols
+    for k in range(8):
+        if goal_heads[k]:
+            dist[goal_cell * 8 + k] = 0.0
+            stacks[0, sizes[0]] = goal_cell * 8 + k
+            sizes[0] += 1
+    # Arrivals within a turn's forced moves: j moves of k from x after turning from h.
+    for h in range(8):
+        for k in range(8):
+            if forced[h, k] == 0 or not goal_heads[k]:
+                continue
+            for j in range(max(1, arrive[h, k]), forced[h, k]):
+                xr, xc = gr - j * dr8[k], gc - j * dc8[k]
+                if xr < 0 or xr >= rows or xc < 0 or xc >= cols:
+                    break
+                x = xr * cols + xc
+                if runs[x * 8 + k] < j:
+                    continue
+                d = j * step8[k]
+                if from_start[x] + d > bound + _TOL:
+                    continue
+                if d < dist[x * 8 + h]:
+                    dist[x * 8 + h] = d
+                    b = int(d) % ring
+                    if sizes[b] == stacks.shape[1]:
+                        stacks = _wider(stacks)
+                    stacks[b, sizes[b]] = x * 8 + h
+                    sizes[b] += 1
+    bucket = 0
+    left = 0
+    for b in range(ring):
+        left += sizes[b]
+    while left > 0:
+        b = bucket % ring
+        while sizes[b] > 0:
+            sizes[b] -= 1
+            left -= 1
+            s = stacks[b, sizes[b]]
+            d = dist[s]
+            if int(d) % ring != b:
+                continue  # lowered into an earlier bucket since, and settled there
+            y, k = s // 8, s % 8
+            yr, yc = y // cols, y % cols
+            # (y - d_k, k) went straight into (y, k); (y - m d_k, h) turned into k and made the m forced moves.
+            for h in range(8):
+                m = 1 if h == k else forced[h, k]
+                if m == 0:
+                    continue
+                xr, xc = yr - m * dr8[k], yc - m * dc8[k]
+                if xr < 0 or xr >= rows or xc < 0 or xc >= cols:
+                    continue
+                x = xr * cols + xc
+                if runs[x * 8 + k] < m:
+                    continue
+                p = x * 8 + h
+                nd = d + m * step8[k]
+                if nd >= dist[p] or from_start[x] + nd > bound + _TOL:
+                    continue
+                dist[p] = nd
+                t = int(nd) % ring
+                if sizes[t] == stacks.shape[1]:
+                    stacks = _wider(stacks)
+                stacks[t, sizes[t]] = p
+                sizes[t] += 1
+                left += 1
+        bucket += 1
+    return dist
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _leg_bound(r, c, cols, head, hc, goal_r, goal_c, goal_ok, relaxed, runs, to_turn, to_arrive):
+    """A lower bound on the remaining length from the state (r, c, hc) under the
+    room rules, consistent under every move they allow: the leg goes on
+    straight until its easiest turn is allowed (to_turn[hc] moves), then the
+    relaxation (leg_heuristic) holds; or it reaches the goal straight ahead."""
+    if head >= 8 or to_turn[hc] == -2:
+        return 0.0  # the start's own states
+    cell = r * cols + c
+    if cell == goal_r * cols + goal_c and goal_ok[hc]:
+        return 0.0
+    dr8 = (0, -1, -1, -1, 0, 1, 1, 1)
+    dc8 = (1, 1, 0, -1, -1, -1, 0, 1)
+    step = SQRT2 if head & 1 else 1.0
+    best = np.inf
+    n = to_turn[hc]
+    run = runs[cell * 8 + head]
+    if n == 0:
+        best = relaxed[cell * 8 + head]
+    elif n > 0 and run >= n:
+        best = n * step + relaxed[((r + n * dr8[head]) * cols + c + n * dc8[head]) * 8 + head]
+    elif n > 0 and run == 255:
+        best = n * step  # longer than the runs count: the length of the forced moves only
+    # The goal straight ahead, reached before the leg may turn.
+    dr, dc = goal_r - r, goal_c - c
+    j = max(abs(dr), abs(dc))
+    if j > 0 and dr == j * dr8[head] and dc == j * dc8[head] and to_arrive[hc] >= 0 and j >= to_arrive[hc]:
+        if run >= j or run == 255:
+            best = min(best, j * step)
+    return best

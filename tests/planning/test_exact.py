@@ -4,6 +4,7 @@ it replaced (tests/planning/exact_reference.py) on random maps and rules."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 
@@ -15,6 +16,7 @@ from hypothesis import strategies as st
 from bcaca_mav.config import load_mission
 from bcaca_mav.errors import ConfigError, NoPathError
 from bcaca_mav.grid import GridMap, from_rows, load_movingai
+from bcaca_mav.planning import exact
 from bcaca_mav.planning.exact import cost_to_go, octile, plan_exact, shortest_path
 from bcaca_mav.planning.moves import (
     DIRECTIONS,
@@ -169,6 +171,19 @@ def rule_cases(draw, max_side: int = 9):
     return GridMap(free, name="random"), start, goal, rules
 
 
+@contextlib.contextmanager
+def room_heuristic(forced: bool):
+    """With forced: every search under room rules gives up on the plain heuristic
+    at once and runs with the one that knows the room (exact._search_with_legs)."""
+    saved = exact.PLAIN_MIN_STATES, exact.PLAIN_STATES_PER_CELL
+    if forced:
+        exact.PLAIN_MIN_STATES, exact.PLAIN_STATES_PER_CELL = 0, 0.0
+    try:
+        yield
+    finally:
+        exact.PLAIN_MIN_STATES, exact.PLAIN_STATES_PER_CELL = saved
+
+
 def reference_length(grid, start, goal, rules, mask=None) -> float:
     try:
         path, length = exact_reference.shortest_path(grid, start, goal, rules, mask=mask)
@@ -189,23 +204,26 @@ def checked_length(grid, start, goal, rules, mask=None) -> float:
     return length
 
 
+@pytest.mark.parametrize("legs", [False, True], ids=["plain-first", "room-heuristic"])
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(rule_cases())
-def test_the_compiled_search_is_as_short_as_the_pure_python_one(case):
+def test_the_compiled_search_is_as_short_as_the_pure_python_one(legs, case):
     grid, start, goal, rules = case
-    assert checked_length(grid, start, goal, rules) == pytest.approx(reference_length(grid, start, goal, rules), abs=1e-9), (
-        f"{rules}" + picture(grid, start, goal)
-    )
+    with room_heuristic(legs):
+        length = checked_length(grid, start, goal, rules)
+    assert length == pytest.approx(reference_length(grid, start, goal, rules), abs=1e-9), f"{rules}" + picture(grid, start, goal)
 
 
+@pytest.mark.parametrize("legs", [False, True], ids=["plain-first", "room-heuristic"])
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(rule_cases(), st.integers(0, 2**32 - 1))
-def test_a_restricted_mask_is_honoured_as_before(case, seed):
+def test_a_restricted_mask_is_honoured_as_before(legs, case, seed):
     # corridor_search passes a mask narrower than the map's own moves.
     grid, start, goal, rules = case
     mask = move_mask(grid, rules) & (np.random.default_rng(seed).random(grid.shape + (8,)) < 0.8)
     try:
-        path, length = shortest_path(grid, start, goal, rules, mask=mask)
+        with room_heuristic(legs):
+            path, length = shortest_path(grid, start, goal, rules, mask=mask)
     except NoPathError:
         length = INF
     else:
@@ -230,13 +248,16 @@ ROOMY = [
 ]
 
 
+@pytest.mark.parametrize("legs", [False, True], ids=["plain-first", "room-heuristic"])
 @pytest.mark.parametrize("rules", ROOMY, ids=range(len(ROOMY)))
 @pytest.mark.parametrize("seed", [0, 1])
-def test_the_compiled_search_agrees_on_larger_maps(rules, seed):
+def test_the_compiled_search_agrees_on_larger_maps(rules, seed, legs):
     grid = random_grid(np.random.default_rng(seed), 48, 64, 0.2)
     free = [tuple(map(int, c)) for c in np.argwhere(grid.free)]
     start, goal = free[0], free[-1]
-    assert checked_length(grid, start, goal, rules) == pytest.approx(reference_length(grid, start, goal, rules), abs=1e-9)
+    with room_heuristic(legs):
+        length = checked_length(grid, start, goal, rules)
+    assert length == pytest.approx(reference_length(grid, start, goal, rules), abs=1e-9)
 
 
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -293,12 +314,14 @@ def fewest_turns(grid, start, goal, rules, length) -> int:
     return best
 
 
+@pytest.mark.parametrize("legs", [False, True], ids=["plain-first", "room-heuristic"])
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(rule_cases(max_side=5))
-def test_among_shortest_paths_the_one_with_fewest_turns(case):
+def test_among_shortest_paths_the_one_with_fewest_turns(legs, case):
     grid, start, goal, rules = case
     try:
-        path, length = shortest_path(grid, start, goal, rules)
+        with room_heuristic(legs):
+            path, length = shortest_path(grid, start, goal, rules)
     except NoPathError:
         return
     if length > 6.0:
