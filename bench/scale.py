@@ -124,6 +124,10 @@ def run_one(name: str, n: int) -> dict:
         chosen = planners()[planner]  # imported before the clock: the first call is the compiled code's cache load
         t0 = time.perf_counter()
         chosen(GridMap(np.ones((4, 4), dtype=bool)), (0, 0), (3, 3), rules, params, np.random.default_rng(1))
+        if planner == "exact":
+            from bcaca_mav.planning.exact import load_compiled
+
+            load_compiled(rules)  # the room bound's kernels too, which a tiny map does not reach
         first_s = time.perf_counter() - t0
 
         def call():

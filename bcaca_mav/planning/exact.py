@@ -310,6 +310,23 @@ def _search_with_legs(search, t: StateTables, moves: np.ndarray, rows: int, cols
     return states, length
 
 
+def load_compiled(rules: MoveRules) -> None:
+    """Loads (or compiles, the first time after an installation) every kernel a
+    search under the rules can use, on a tiny map: for a caller that times
+    its searches, or wants the first one quick."""
+    grid = GridMap(np.ones((4, 4), dtype=bool))
+    mask = move_mask(grid, rules)
+    t = state_tables(rules)
+    shortest_path(grid, (0, 0), (3, 3), rules, mask=mask)
+    if t.to_turn.size:
+        moves = _pack(mask)
+        search = functools.partial(
+            astar, moves, 4, 4, t.start_head * t.n_class + t.start_class, 15, t.n_head, t.n_class, t.trans, t.next_head,
+            t.goal_ok, t.better,
+        )
+        _search_with_legs(search, t, moves, 4, 4, (0, 0), 15)
+
+
 def _no_path(start: Cell, goal: Cell, rules: MoveRules) -> NoPathError:
     extra = ""
     if rules.clearance_cells > 0:

@@ -396,6 +396,16 @@ def _cell_dijkstra(bits_of: np.ndarray, offset: np.ndarray, source: int) -> np.n
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _pushed(stacks: np.ndarray, sizes: np.ndarray, b: int, state: int) -> np.ndarray:
+    """Adds state to bucket b's stack; returns the stacks (wider when it was full)."""
+    if sizes[b] == stacks.shape[1]:
+        stacks = _wider(stacks)
+    stacks[b, sizes[b]] = state
+    sizes[b] += 1
+    return stacks
+
+
+@numba.njit(cache=True, error_model="numpy")
 def leg_runs(moves: np.ndarray, rows: int, cols: int) -> np.ndarray:
     """uint8 (cells * 8,): how many moves k in a row may be made from the cell
     (capped at 255)."""
@@ -471,15 +481,9 @@ def leg_heuristic(
                 if runs[x * 8 + k] < j:
                     continue
                 d = j * step8[k]
-                if from_start[x] + d > bound + _TOL:
-                    continue
-                if d < dist[x * 8 + h]:
+                if d < dist[x * 8 + h] and from_start[x] + d <= bound + _TOL:
                     dist[x * 8 + h] = d
-                    b = int(d) % ring
-                    if sizes[b] == stacks.shape[1]:
-                        stacks = _wider(stacks)
-                    stacks[b, sizes[b]] = x * 8 + h
-                    sizes[b] += 1
+                    stacks = _pushed(stacks, sizes, int(d) % ring, x * 8 + h)
     bucket = 0
     left = 0
     for b in range(ring):
@@ -508,15 +512,10 @@ def leg_heuristic(
                     continue
                 p = x * 8 + h
                 nd = d + m * step8[k]
-                if nd >= dist[p] or from_start[x] + nd > bound + _TOL:
-                    continue
-                dist[p] = nd
-                t = int(nd) % ring
-                if sizes[t] == stacks.shape[1]:
-                    stacks = _wider(stacks)
-                stacks[t, sizes[t]] = p
-                sizes[t] += 1
-                left += 1
+                if nd < dist[p] and from_start[x] + nd <= bound + _TOL:
+                    dist[p] = nd
+                    stacks = _pushed(stacks, sizes, int(nd) % ring, p)
+                    left += 1
         bucket += 1
     return dist
 
