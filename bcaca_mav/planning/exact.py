@@ -284,7 +284,7 @@ def shortest_path(
 #: this many states touched per map cell (or PLAIN_MIN_STATES), where the
 #: heuristic that knows the room (_search_with_legs) costs less than going on.
 PLAIN_STATES_PER_CELL = 1 / 16
-PLAIN_MIN_STATES = 50_000
+PLAIN_MIN_STATES = 20_000
 #: The bands tried for that heuristic, as slack over the plain length (a
 #: fraction of it; inf: the whole map).
 LEG_BAND_SLACK = (0.025, 0.06, 0.15, math.inf)

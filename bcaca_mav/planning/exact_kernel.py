@@ -512,10 +512,15 @@ def leg_heuristic(
                     continue
                 p = x * 8 + h
                 nd = d + m * step8[k]
-                if nd < dist[p] and from_start[x] + nd <= bound + _TOL:
-                    dist[p] = nd
-                    stacks = _pushed(stacks, sizes, int(nd) % ring, p)
-                    left += 1
+                if nd >= dist[p] or from_start[x] + nd > bound + _TOL:
+                    continue
+                dist[p] = nd
+                t = int(nd) % ring
+                if sizes[t] == stacks.shape[1]:
+                    stacks = _wider(stacks)
+                stacks[t, sizes[t]] = p
+                sizes[t] += 1
+                left += 1
         bucket += 1
     return dist
 
