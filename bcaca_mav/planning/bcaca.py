@@ -198,21 +198,6 @@ class _Colony:
             self.target_cell = _grown(self.target_cell, grown)
         return rows
 
-    def posterior(self, state: np.ndarray) -> np.ndarray:
-        """(len(state), 8) posterior over the moves of the given states (eq. 11).
-
-        P(W_i | n) = P(W_i) P(n | W_i) / sum_j P(W_j) P(n | W_j) with the prior
-        P(W_i) = tau_i / sum_j tau_j over the same candidates: the prior's
-        denominator cancels, so tau_i P(n | W_i), normalised, is the posterior.
-        Computed only for the states the ants are in, so pheromone changes
-        cost nothing per round.
-        """
-        at = self.ensure(state)
-        joint = self.likelihood[at] * self.tau.ravel()[self.target_cell[at]]
-        evidence = joint.sum(axis=1, keepdims=True)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            return np.where(evidence > 0, joint / evidence, 0.0)
-
     def run_round(self) -> tuple[list[Cell] | None, float, int, list[Cell] | None]:
         """Fly the m ants of one round together. Returns the round's best path
         and its length (None, inf when no ant arrived), the number of ants
@@ -230,8 +215,11 @@ class _Colony:
         steps = budget
         for step in range(1, budget + 1):
             at = self.ensure(state)
-            # Unnormalised posterior (see posterior()): the draw and the argmax
-            # do not need the evidence.
+            # The posterior (eq. 11), unnormalised: P(W_i | n) ~ P(W_i) P(n | W_i)
+            # with the prior P(W_i) = tau_i / sum_j tau_j over the same
+            # candidates, whose denominator cancels; the draw and the argmax
+            # need neither it nor the evidence. Computed only for the states
+            # the ants are in, so pheromone changes cost nothing per round.
             row = self.likelihood[at] * tau[self.target_cell[at]]
             if self.paper:
                 # eq. 12: the largest posterior; exact ties are broken at random

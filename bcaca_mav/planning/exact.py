@@ -248,10 +248,18 @@ def _dominating_classes(vectors: list[list[tuple[int, ...]]], n_class: int) -> n
 
 
 def shortest_path(
-    grid: GridMap, start: Cell, goal: Cell, rules: MoveRules, mask: np.ndarray | None = None
+    grid: GridMap,
+    start: Cell,
+    goal: Cell,
+    rules: MoveRules,
+    mask: np.ndarray | None = None,
+    plain_states: int | None = None,
 ) -> tuple[list[Cell], float]:
     """The shortest path and its length in cells. Raises NoPathError.
-    ``mask`` (rows, cols, 8) may restrict the moves further (e.g. to a corridor)."""
+    ``mask`` (rows, cols, 8) may restrict the moves further (e.g. to a corridor).
+    ``plain_states``: under room rules, the states A* with the plain heuristic
+    may touch before the room bound takes over (None: PLAIN_STATES_PER_CELL of
+    the map, at least PLAIN_MIN_STATES)."""
     check_endpoints(grid, start, goal)
     if tuple(start) == tuple(goal):
         return [tuple(start)], 0.0
@@ -269,7 +277,12 @@ def shortest_path(
     # prunes every cell the goal cannot be reached from at all.
     to_go = cell_costs(moves, grid.rows, cols, goal_id)
     plain = (np.empty(0), np.empty(0, dtype=np.uint8), np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64))
-    budget = max(PLAIN_MIN_STATES, int(PLAIN_STATES_PER_CELL * grid.rows * cols)) if t.to_turn.size else -1
+    if not t.to_turn.size:
+        budget = -1
+    elif plain_states is None:
+        budget = max(PLAIN_MIN_STATES, int(PLAIN_STATES_PER_CELL * grid.rows * cols))
+    else:
+        budget = plain_states
     states, length, _, _ = search(to_go, plain, budget)
     if length < 0:
         states, length = _search_with_legs(search, t, moves, grid.rows, cols, start, goal_id)
@@ -315,16 +328,11 @@ def load_compiled(rules: MoveRules) -> None:
     search under the rules can use, on a tiny map: for a caller that times
     its searches, or wants the first one quick."""
     grid = GridMap(np.ones((4, 4), dtype=bool))
-    mask = move_mask(grid, rules)
-    t = state_tables(rules)
-    shortest_path(grid, (0, 0), (3, 3), rules, mask=mask)
-    if t.to_turn.size:
-        moves = _pack(mask)
-        search = functools.partial(
-            astar, moves, 4, 4, t.start_head * t.n_class + t.start_class, 15, t.n_head, t.n_class, t.trans, t.next_head,
-            t.goal_ok, t.better,
-        )
-        _search_with_legs(search, t, moves, 4, 4, (0, 0), 15)
+    for plain_states in (None, 0):  # 0: the room bound's kernels too
+        try:
+            shortest_path(grid, (0, 0), (3, 3), rules, plain_states=plain_states)
+        except NoPathError:
+            pass  # rules the tiny map cannot hold; the kernels are loaded all the same
 
 
 def _no_path(start: Cell, goal: Cell, rules: MoveRules) -> NoPathError:

@@ -4,7 +4,6 @@ it replaced (tests/planning/exact_reference.py) on random maps and rules."""
 
 from __future__ import annotations
 
-import contextlib
 import math
 import time
 
@@ -16,7 +15,6 @@ from hypothesis import strategies as st
 from bcaca_mav.config import load_mission
 from bcaca_mav.errors import ConfigError, NoPathError
 from bcaca_mav.grid import GridMap, from_rows, load_movingai
-from bcaca_mav.planning import exact
 from bcaca_mav.planning.exact import cost_to_go, octile, plan_exact, shortest_path
 from bcaca_mav.planning.moves import (
     DIRECTIONS,
@@ -171,17 +169,10 @@ def rule_cases(draw, max_side: int = 9):
     return GridMap(free, name="random"), start, goal, rules
 
 
-@contextlib.contextmanager
-def room_heuristic(forced: bool):
-    """With forced: every search under room rules gives up on the plain heuristic
+def plain_states(legs: bool) -> int | None:
+    """With legs: every search under room rules gives up on the plain heuristic
     at once and runs with the one that knows the room (exact._search_with_legs)."""
-    saved = exact.PLAIN_MIN_STATES, exact.PLAIN_STATES_PER_CELL
-    if forced:
-        exact.PLAIN_MIN_STATES, exact.PLAIN_STATES_PER_CELL = 0, 0.0
-    try:
-        yield
-    finally:
-        exact.PLAIN_MIN_STATES, exact.PLAIN_STATES_PER_CELL = saved
+    return 0 if legs else None
 
 
 def reference_length(grid, start, goal, rules, mask=None) -> float:
@@ -192,10 +183,10 @@ def reference_length(grid, start, goal, rules, mask=None) -> float:
     return length
 
 
-def checked_length(grid, start, goal, rules, mask=None) -> float:
+def checked_length(grid, start, goal, rules, mask=None, legs=False) -> float:
     """The compiled search's length, after checking its path keeps the rules."""
     try:
-        path, length = shortest_path(grid, start, goal, rules, mask=mask)
+        path, length = shortest_path(grid, start, goal, rules, mask=mask, plain_states=plain_states(legs))
     except NoPathError:
         return INF
     assert path[0] == start and path[-1] == goal
@@ -209,8 +200,7 @@ def checked_length(grid, start, goal, rules, mask=None) -> float:
 @given(rule_cases())
 def test_the_compiled_search_is_as_short_as_the_pure_python_one(legs, case):
     grid, start, goal, rules = case
-    with room_heuristic(legs):
-        length = checked_length(grid, start, goal, rules)
+    length = checked_length(grid, start, goal, rules, legs=legs)
     assert length == pytest.approx(reference_length(grid, start, goal, rules), abs=1e-9), f"{rules}" + picture(grid, start, goal)
 
 
@@ -222,8 +212,7 @@ def test_a_restricted_mask_is_honoured_as_before(legs, case, seed):
     grid, start, goal, rules = case
     mask = move_mask(grid, rules) & (np.random.default_rng(seed).random(grid.shape + (8,)) < 0.8)
     try:
-        with room_heuristic(legs):
-            path, length = shortest_path(grid, start, goal, rules, mask=mask)
+        path, length = shortest_path(grid, start, goal, rules, mask=mask, plain_states=plain_states(legs))
     except NoPathError:
         length = INF
     else:
@@ -255,8 +244,7 @@ def test_the_compiled_search_agrees_on_larger_maps(rules, seed, legs):
     grid = random_grid(np.random.default_rng(seed), 48, 64, 0.2)
     free = [tuple(map(int, c)) for c in np.argwhere(grid.free)]
     start, goal = free[0], free[-1]
-    with room_heuristic(legs):
-        length = checked_length(grid, start, goal, rules)
+    length = checked_length(grid, start, goal, rules, legs=legs)
     assert length == pytest.approx(reference_length(grid, start, goal, rules), abs=1e-9)
 
 
@@ -320,8 +308,7 @@ def fewest_turns(grid, start, goal, rules, length) -> int:
 def test_among_shortest_paths_the_one_with_fewest_turns(legs, case):
     grid, start, goal, rules = case
     try:
-        with room_heuristic(legs):
-            path, length = shortest_path(grid, start, goal, rules)
+        path, length = shortest_path(grid, start, goal, rules, plain_states=plain_states(legs))
     except NoPathError:
         return
     if length > 6.0:
