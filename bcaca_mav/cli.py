@@ -38,6 +38,8 @@ from bcaca_mav.errors import BcacaMavError, ConfigError
 from bcaca_mav.fleet import DEFAULT_FLEET_SPEEDUP
 from bcaca_mav.grid import load_map_file
 from bcaca_mav.link.bridge import FenceBreach, ItemReached, OnFailure, Position, StatusText, TransferProgress
+from bcaca_mav.link.params import check_name
+from bcaca_mav.link.plugins.param import parse_assignment
 from bcaca_mav.mission.formats.plan import write_plan
 from bcaca_mav.mission.formats.wpl import write_wpl
 from bcaca_mav.mission.items import Firmware
@@ -50,12 +52,17 @@ from bcaca_mav.workflow import (
     EXPORT_FORMATS,
     SIM_SPEEDUP_RANGE,
     build_from_config,
+    check_vehicle,
     connect,
     export_mission,
     fly,
-    mission_from_file,
+    mission_for_vehicle,
     plan_mission,
 )
+
+#: What the offline commands say of the vehicle they plan for.
+OFFLINE_NOTE = ("offline: planned for the mission file's vehicle values and the firmware's defaults; "
+                "fly, upload and check read the vehicle's own")
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_NO_PATH, EXIT_LINK = 0, 2, 3, 4
 ON_FAILURE_CHOICES = tuple(o.value for o in OnFailure)
@@ -172,8 +179,32 @@ def build_parser() -> argparse.ArgumentParser:
     u.add_argument("--fence", action="store_true", help="upload the geofence too")
     u.add_argument("--no-verify", action="store_true", help="skip the read-back comparison")
     add_on_failure_option(u)
+    add_vehicle_options(u, from_vehicle=False)
     add_planner_options(u)
     u.set_defaults(handler=cmd_upload)
+
+    pa = sub.add_parser("params", help="read the vehicle's parameters",
+                        description="Read parameters from the vehicle over MAVLink (PARAM_REQUEST_READ, or "
+                                    "PARAM_REQUEST_LIST for all of them) and print NAME VALUE, one a line. "
+                                    "Exits 2 when the vehicle has no parameter of a name given.")
+    pa.add_argument("names", nargs="*", metavar="NAME", help="parameter names (default: every parameter)")
+    add_link_options(pa, required=True)
+    pa.set_defaults(handler=cmd_params)
+
+    ck = sub.add_parser("check", help="a read-only pre-flight check of a mission against the vehicle on the link",
+                        description="Do everything fly does up to arming, uploading nothing: read the vehicle's "
+                                    "parameters, check the mission's flyability with them (re-planning where the "
+                                    "path no longer fits), its pre-arm rules, where the vehicle stands, and the "
+                                    "vehicle's own pre-arm checks; print a short report. Exits 3 for a mission "
+                                    "this vehicle cannot fly, 4 for a vehicle off the start cell or not ready.")
+    ck.add_argument("mission", help="mission file (YAML) with geo and vehicle sections")
+    add_link_options(ck, required=True)
+    ck.add_argument("--fence", action="store_true", help="check with the geofence as fly --fence uploads it")
+    ck.add_argument("--position-timeout-s", type=_positive_float, default=DEFAULT_ARM_TIMEOUT_S,
+                    help=f"how long to wait for the vehicle's position and home (default {DEFAULT_ARM_TIMEOUT_S:g})")
+    add_vehicle_options(ck, from_vehicle=True)
+    add_planner_options(ck)
+    ck.set_defaults(handler=cmd_check)
 
     d = sub.add_parser("download", help="download the vehicle's mission, fence and rally points",
                        description="Download the vehicle's mission, fence and rally points into a .plan or "
@@ -209,6 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--no-verify", action="store_true", help="skip the read-back comparison after the upload")
     f.add_argument("--flight-timeout-s", type=_positive_float, default=600.0,
                    help="give up following the flight after this many seconds (default 600)")
+    add_vehicle_options(f, from_vehicle=True)
     add_planner_options(f)
     f.set_defaults(handler=cmd_fly)
 
@@ -239,6 +271,26 @@ def build_parser() -> argparse.ArgumentParser:
     add_planner_options(fb)
     fb.set_defaults(handler=cmd_fly_batch)
     return parser
+
+
+def add_vehicle_options(p: argparse.ArgumentParser, *, from_vehicle: bool) -> None:
+    p.add_argument("--set-param", action="append", default=[], metavar="NAME=VALUE",
+                   help="set a vehicle parameter before anything else, and read it back (repeatable), "
+                        "e.g. RTL_AUTOLAND=2")
+    if from_vehicle:
+        p.add_argument("--from-vehicle", action="store_true",
+                       help="plan from the cell the vehicle stands in (a plane: facing its heading) instead of "
+                            "the mission file's start")
+
+
+def _set_params(args: argparse.Namespace) -> list[tuple[str, float]]:
+    return [parse_assignment(text) for text in args.set_param]
+
+
+def print_fit(fit) -> None:
+    """What the vehicle on the link made of the mission, before anything is uploaded."""
+    for line in fit.lines():
+        print(one_line(line), flush=True)
 
 
 def add_on_failure_option(p: argparse.ArgumentParser) -> None:
@@ -358,13 +410,72 @@ def print_upload_notes(report) -> None:
 
 
 def cmd_upload(args: argparse.Namespace) -> int:
-    mission = mission_from_file(args.file, fence=args.fence, planner=args.planner, seed=args.seed)
+    set_params = _set_params(args)
     with _connect(args) as bridge:
+        bridge.wait_until_booted()
+        mission, fit, findings = mission_for_vehicle(bridge, args.file, fence=args.fence, planner=args.planner,
+                                                     seed=args.seed, set_params=set_params)
+        if fit is not None:
+            print_fit(fit)
+        else:
+            for finding in findings:
+                print(one_line(f"pre-arm rule: {finding.message}"))
         report = bridge.upload(mission, verify=not args.no_verify, on_progress=_upload_bar(),
                                on_failure=args.on_failure)
         print(f"uploaded {_types_text(report.counts)} items to system {bridge.target_system} "
               f"({bridge.profile.name}) in {report.elapsed_s:.2f} s" + _readback_text(report))
         print_upload_notes(report)
+    return EXIT_OK
+
+
+def cmd_params(args: argparse.Namespace) -> int:
+    names = [n for n in args.names]
+    for name in names:
+        try:
+            check_name(name)
+        except ValueError as e:
+            raise ConfigError(f"params: {e}") from None
+    with _connect(args) as bridge:
+        if names:
+            read = bridge.param.get(names)
+            values = [read.values[n] for n in names if n in read.values]
+            missing = read.missing
+        else:
+            values, missing = list(bridge.param.get_all().values()), ()
+    width = max((len(v.name) for v in values), default=0)
+    for value in values:
+        print(f"{value.name:<{width}}  {value.shown()}")
+    if missing:
+        raise ConfigError(f"params: the vehicle has no parameter {', '.join(missing)} (it did not answer "
+                          "repeated PARAM_REQUEST_READs for it)")
+    return EXIT_OK
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    config = load_mission(args.mission, planner=args.planner, seed=args.seed)
+    set_params = _set_params(args)
+    with _connect(args) as bridge:
+        report = check_vehicle(bridge, config, fence=args.fence, set_params=set_params,
+                               from_vehicle=args.from_vehicle, position_timeout_s=args.position_timeout_s)
+        name = bridge.profile.name
+    fit = report.fit
+    print(f"check: {config.source} on system {bridge.target_system} ({name}), {report.mode}, "
+          f"{'ARMED' if report.armed else 'disarmed'}")
+    print(f"plan: {fit.result.length_cells:.2f} cells with {fit.result.planner}; {len(fit.mission.items)} mission items")
+    print_fit(fit)
+    if report.prearm_passing is None and not report.prearm_reasons:
+        print("vehicle pre-arm checks: it does not report them")
+    elif report.prearm_reasons:
+        print(one_line("vehicle pre-arm checks: failing: " + "; ".join(report.prearm_reasons)))
+    else:
+        print("vehicle pre-arm checks: " + ("passing" if report.prearm_passing else "failing (no reason given)"))
+    if report.armed:
+        print("bcaca-mav: check: the vehicle is armed; fly uploads only to a vehicle on the ground", file=sys.stderr)
+        return EXIT_LINK
+    if not report.ready:
+        print("bcaca-mav: check: the vehicle is not ready to arm (see above)", file=sys.stderr)
+        return EXIT_LINK
+    print("ready: fly would upload this mission and arm")
     return EXIT_OK
 
 
@@ -449,9 +560,12 @@ def cmd_fly(args: argparse.Namespace) -> int:
                      allow_remote=args.allow_remote, arm_timeout_s=args.arm_timeout_s, verify=not args.no_verify,
                      on_upload=_upload_bar(), on_flight=view, result=result, mission=mission,
                      on_failure=args.on_failure, target_system=args.target_system,
-                     target_component=args.target_component)
+                     target_component=args.target_component, set_params=_set_params(args),
+                     from_vehicle=args.from_vehicle, on_fit=print_fit)
     finally:
         view.finish()
+    if report.fit is not None and report.fit.mission is not mission:
+        mission = report.fit.mission
     flight = report.flight
     print(f"uploaded {_types_text(report.upload.counts)} items" + _readback_text(report.upload))
     print_upload_notes(report.upload)
@@ -544,6 +658,8 @@ def cmd_export(args: argparse.Namespace) -> int:
     config = load_mission(args.mission, planner=args.planner, seed=args.seed)
     for path in export_mission(config, fmt, args.output, fence=args.fence):
         print(f"wrote {path}")
+    if config.geo is not None:
+        print(OFFLINE_NOTE)
     return EXIT_OK
 
 
@@ -743,6 +859,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     else:
         print(config.grid.to_ascii(result.path, config.start, config.goal))
         print(f"planner: {result.planner}  seed: {result.seed}")
+        if config.geo is not None:
+            print(OFFLINE_NOTE)
         if result.success:
             print(f"length: {result.length_cells:.4f} cells  turns: {result.turns}  "
                   f"sharpest turn: {result.max_turn_deg} deg  time: {1000 * result.time_s:.1f} ms")

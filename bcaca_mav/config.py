@@ -78,6 +78,9 @@ class VehicleConfig:
     # How close (metres) the predicted track may come to an obstacle or the map's edge.
     clearance_margin_m: float = 2.0
     kinematics: Kinematics = field(default_factory=CopterKinematics)
+    # The vehicle keys the mission file gives: those stay as written when the vehicle
+    # on the link reports other values (bcaca_mav.vehicle_params).
+    pinned: frozenset[str] = frozenset()
 
 
 @dataclass(frozen=True)
@@ -718,6 +721,7 @@ _PLANE_KEYS = ("bank_limit_deg", "turn_radius_m", "wp_radius_m", "loiter_radius_
 
 
 def _vehicle_from(node: _Node, max_turn_default: int) -> VehicleConfig:
+    pinned = frozenset(map(str, node.data))
     vehicle_type = node.choice("type", VEHICLE_TYPES, "copter")
     plane = vehicle_type == "plane"
     for key in _COPTER_KEYS if plane else _PLANE_KEYS:
@@ -745,6 +749,7 @@ def _vehicle_from(node: _Node, max_turn_default: int) -> VehicleConfig:
         end_action=node.choice("end_action", END_ACTIONS, "RTL"),
         clearance_margin_m=node.number("clearance_margin_m", VehicleConfig.clearance_margin_m, lo=0.0, hi=1000.0),
         kinematics=kinematics,
+        pinned=pinned,
     )
     node.done()
     return vehicle

@@ -134,6 +134,12 @@ class PlaneKinematics:
         return self.cruise_speed_m_s**2 / (GRAVITY_M_S2 * math.tan(math.radians(self.bank_limit_deg)))
 
     @property
+    def loiter_flown_radius_m(self) -> float:
+        """The circle a loiter flies: WP_LOITER_RAD, or wider where the bank limit does
+        not allow it at cruise speed (AP_L1_Control::loiter_radius)."""
+        return max(self.loiter_radius_m, self.bank_radius_m)
+
+    @property
     def l1_radius_m(self) -> float:
         """The tightest turn the L1 controller commands (|Nu| = 90 deg): L1 / K."""
         return self.l1_period_s * self.cruise_speed_m_s / (4.0 * math.pi * self.l1_damping)
@@ -166,8 +172,16 @@ class PlaneKinematics:
         and climb), the speed changes the prediction leaves out and the integration
         step; bench/flyability.py measured at most 2 m against the simulator. A tenth
         of the turn radius (3.5 m at the defaults) is kept on top of the clearance
-        margin when planning and checking the track."""
-        return 0.1 * self.turn_radius_m
+        margin when planning and checking the track.
+
+        Where the bank limit, not the L1 law, sets the turn radius, ArduPlane turns
+        wider than the prediction: on ArduPlane SITL at AIRSPEED_CRUISE 30 and
+        ROLL_LIMIT_DEG 25 (bank radius 197 m, L1's 48 m) the flown track strayed
+        196 m from it at every turn. That excess of the bank radius over the L1
+        radius is kept on top, so that such a plane is planned wide or refused
+        rather than flown into what the prediction misses."""
+        excess = 0.0 if self.turn_radius_given_m is not None else max(0.0, self.bank_radius_m - self.l1_radius_m)
+        return 0.1 * self.turn_radius_m + excess
 
     @property
     def track_error_zone_m(self) -> float | None:

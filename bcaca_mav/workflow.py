@@ -14,7 +14,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from bcaca_mav.config import MissionConfig, load_mission
-from bcaca_mav.errors import ConfigError, NoPathError
+from bcaca_mav.errors import ConfigError, NoPathError, UnflyableError
 from bcaca_mav.geo import cell2geodetic, geodetic2cell
 from bcaca_mav.link.bridge import Bridge, FlightEvent, FlightReport, OnFailure, TransferProgress, UploadReport
 from bcaca_mav.mission.build import build_mission, flight_plan
@@ -29,6 +29,9 @@ from bcaca_mav.mission.summary import read_mission_file
 from bcaca_mav.mission.track import TrackComparison, compare_tracks
 from bcaca_mav.planning import plan
 from bcaca_mav.planning.result import PlanResult
+from bcaca_mav.preflight import Finding, check_mission
+from bcaca_mav.vehicle_check import VehicleFit, fit_to_vehicle, vehicle_kind
+from bcaca_mav.vehicle_params import names_to_read
 
 log = logging.getLogger(__name__)
 
@@ -159,6 +162,7 @@ class FlyReport:
     fence_breaches: tuple[str, ...]
     track_problem: str = ""
     comparison: TrackComparison | None = None  # the flown track against the predicted one
+    fit: VehicleFit | None = None  # what the vehicle's parameters, position and rules made of the mission
 
     @property
     def track_checked(self) -> bool:
@@ -196,7 +200,10 @@ def fly(config: MissionConfig, *, connect_url: str | None = None, fence: bool = 
         on_failure: OnFailure | str = OnFailure.RESTORE, target_system: int | None = None,
         target_component: int | None = None,
         on_flight: Callable[[FlightEvent], None] | None = None,
-        result: PlanResult | None = None, mission: Mission | None = None) -> FlyReport:
+        result: PlanResult | None = None, mission: Mission | None = None,
+        set_params: Sequence[tuple[str, float]] = (), from_vehicle: bool = False,
+        on_fit: Callable[[VehicleFit], None] | None = None, sim_params: dict[str, float] | None = None,
+        sim_home: tuple[float, float, float] | None = None) -> FlyReport:
     """Plan -> build -> upload -> verify -> arm -> AUTO -> follow to the end.
 
     Without ``connect_url`` the bundled simulator is started on loopback at the
@@ -206,13 +213,21 @@ def fly(config: MissionConfig, *, connect_url: str | None = None, fence: bool = 
     vehicle that is not ready yet. ``on_flight`` gets the vehicle's STATUSTEXT
     and the flight's events from the first arm attempt on. ``on_failure``: what a
     failed upload that left a mixed mission on the vehicle turns into (restore,
-    clear, leave; see Bridge.upload)."""
+    clear, leave; see Bridge.upload).
+
+    Before the upload the vehicle decides (bcaca_mav.vehicle_check): ``set_params``
+    (NAME, value) are set and read back, the flight parameters are read and the
+    mission checked (and re-planned where needed) with them, the mission's pre-arm
+    rules applied, and the vehicle's position checked against the start cell, or
+    planned from with ``from_vehicle``; ``on_fit`` hears what came of it.
+    ``sim_params`` and ``sim_home``: the bundled simulator's parameters and home
+    (tests of a vehicle that differs from the mission file)."""
     if result is None or mission is None:
         result, mission = build_from_config(config, fence=fence)
     assert config.geo is not None
     sim = None
     if connect_url is None:
-        sim = _start_simulator(config, mission, speedup)
+        sim = _start_simulator(config, mission, speedup, params=sim_params, home=sim_home)
         connect_url = sim.connect_url
         log.info("started the bundled simulator on %s at %gx", connect_url, speedup)
     try:
@@ -220,6 +235,11 @@ def fly(config: MissionConfig, *, connect_url: str | None = None, fence: bool = 
                      fast_recovery=fast_recovery, allow_remote=allow_remote, target_system=target_system,
                      target_component=target_component) as bridge:
             bridge.wait_until_booted()  # a vehicle just started takes no upload yet
+            fit = fit_to_vehicle(bridge, config, result, mission, set_params=set_params, from_vehicle=from_vehicle,
+                                 fence=fence, position_timeout_s=arm_timeout_s)
+            if on_fit is not None:
+                on_fit(fit)
+            config, result, mission = fit.config, fit.result, fit.mission
             upload = bridge.upload(mission, verify=verify, on_progress=on_upload, on_failure=on_failure)
             bridge.arm(armable_timeout_s=arm_timeout_s, on_event=on_flight)
             bridge.start_mission()
@@ -230,7 +250,7 @@ def fly(config: MissionConfig, *, connect_url: str | None = None, fence: bool = 
     finally:
         if sim is not None:
             sim.stop()
-    return flight_report(config, result, mission, upload, flight, breaches)
+    return replace(flight_report(config, result, mission, upload, flight, breaches), fit=fit)
 
 
 def flight_report(config: MissionConfig, result: PlanResult, mission: Mission, upload: UploadReport,
@@ -251,12 +271,16 @@ def simulator_breaches(sim, sysid: int) -> tuple[str, ...]:
     return tuple(b.description for b in sim.vehicle(sysid).fence_breaches)
 
 
-def _start_simulator(config: MissionConfig, mission: Mission, speedup: float):
-    """The bundled simulator at the mission's home."""
-    return start_simulator([(config, mission)], speedup)
+def _start_simulator(config: MissionConfig, mission: Mission, speedup: float, *,
+                     params: dict[str, float] | None = None, home: tuple[float, float, float] | None = None):
+    """The bundled simulator at the mission's home (or ``home``)."""
+    if home is not None:
+        mission = replace(mission, home=home)
+    return start_simulator([(config, mission)], speedup, params=params)
 
 
-def start_simulator(flights: Sequence[tuple[MissionConfig, Mission | None]], speedup: float):
+def start_simulator(flights: Sequence[tuple[MissionConfig, Mission | None]], speedup: float, *,
+                    params: dict[str, float] | None = None):
     """The bundled simulator with one vehicle per (config, mission), system ids 1, 2, ...
     in that order, each at its mission's home (its start cell when it has no mission).
     One simulator flies one vehicle type and firmware. Its settings are checked by
@@ -279,6 +303,7 @@ def start_simulator(flights: Sequence[tuple[MissionConfig, Mission | None]], spe
             # Telemetry keeps its simulated-time rate (GLOBAL_POSITION_INT at 4 Hz)
             # at any speed-up: the flown track is checked against the obstacles.
             telemetry_max_hz=min(1000.0, max(10.0, 4.0 * speedup)),
+            **({"params": params} if params else {}),
         )).start()
     except ValueError as exc:
         raise ConfigError(f"{first.source}: the bundled simulator: {exc}") from None
@@ -341,3 +366,63 @@ def obstacle_cells_on_track(config: MissionConfig,
     for rr, cc in zip(r[bad].tolist(), c[bad].tolist()):
         seen.setdefault((rr, cc), None)
     return tuple(seen)
+
+
+def mission_for_vehicle(bridge: Bridge, path: str | Path, *, fence: bool = False, planner: str | None = None,
+                        seed: int | None = None, set_params: Sequence[tuple[str, float]] = (),
+                        from_vehicle: bool = False, check_position: bool = False,
+                        position_timeout_s: float = DEFAULT_ARM_TIMEOUT_S) -> tuple[Mission, VehicleFit | None,
+                                                                                    tuple[Finding, ...]]:
+    """The mission to upload to the vehicle on ``bridge``: a mission file is planned and
+    fitted to the vehicle (bcaca_mav.vehicle_check); a .plan or .waypoints file goes as
+    it is, but through the mission's pre-arm rules with the vehicle's parameters."""
+    path = Path(path)
+    if path.suffix.lower() in (".yaml", ".yml"):
+        config = load_mission(path, planner=planner, seed=seed)
+        result, mission = build_from_config(config, fence=fence)
+        fit = fit_to_vehicle(bridge, config, result, mission, set_params=set_params, fence=fence,
+                             from_vehicle=from_vehicle, check_position=check_position,
+                             position_timeout_s=position_timeout_s)
+        return fit.mission, fit, fit.findings
+    if from_vehicle:
+        raise ConfigError(f"{path}: --from-vehicle plans from where the vehicle stands; it needs a mission file (.yaml)")
+    mission = mission_from_file(path, fence=fence)
+    for name, value in set_params:
+        bridge.param.set(name, value)
+    kind = vehicle_kind(bridge)
+    read = bridge.param.get(names_to_read(bridge.firmware.value, kind))
+    preflight = check_mission(mission.items, {n: v.value for n, v in read.values.items()},
+                              firmware=bridge.firmware.value, vehicle_type=kind,
+                              home_at_seq0=mission.firmware is Firmware.ARDUPILOT)
+    for refusal in preflight.refusals:
+        raise UnflyableError(f"{path}: this vehicle would refuse the mission: {refusal.message}")
+    return replace(mission, items=preflight.items), None, preflight.findings
+
+
+@dataclass(frozen=True)
+class CheckReport:
+    """A read-only pre-flight check: what fly would do up to arming, and the vehicle's own word."""
+
+    fit: VehicleFit
+    prearm_passing: bool | None
+    prearm_reasons: tuple[str, ...]
+    armed: bool
+    mode: str
+
+    @property
+    def ready(self) -> bool:
+        return self.prearm_passing is not False and not self.prearm_reasons and not self.armed
+
+
+def check_vehicle(bridge: Bridge, config: MissionConfig, *, fence: bool = False,
+                  set_params: Sequence[tuple[str, float]] = (), from_vehicle: bool = False,
+                  position_timeout_s: float = DEFAULT_ARM_TIMEOUT_S) -> CheckReport:
+    """Everything fly does up to arming, uploading nothing: the parameters, the position,
+    the flyability for this vehicle, the mission's pre-arm rules, then the vehicle's own
+    pre-arm checks. Raises as fly would (UnflyableError, VehiclePositionError)."""
+    result, mission = build_from_config(config, fence=fence)
+    bridge.wait_until_booted()
+    fit = fit_to_vehicle(bridge, config, result, mission, set_params=set_params, from_vehicle=from_vehicle,
+                         fence=fence, position_timeout_s=position_timeout_s)
+    passing, reasons = bridge.prearm_reasons()
+    return CheckReport(fit=fit, prearm_passing=passing, prearm_reasons=reasons, armed=bridge.armed, mode=bridge.mode)

@@ -43,6 +43,8 @@ from bcaca_mav.link.monitor import (
     Position,
     StatusText,
 )
+from bcaca_mav.link.params import DEFAULT_PARAM_RETRIES, DEFAULT_PARAM_TIMEOUT_S
+from bcaca_mav.link.plugins.param import Param
 from bcaca_mav.link.recovery import Classification, FailureOutcome, Holding, OnFailure, classify
 from bcaca_mav.link.results import MissionResult
 from bcaca_mav.link.signing import SigningCounters, load_signing_key
@@ -81,6 +83,7 @@ __all__ = [
     "TransferProgress",
     "UploadFailed",
     "UploadReport",
+    "VehicleWhere",
     "load_signing_key",
     "parse_link_url",
 ]
@@ -161,6 +164,20 @@ class UploadReport:
     notes: tuple[Note, ...] = ()
 
 
+@dataclass(frozen=True)
+class VehicleWhere:
+    """Where the vehicle stands (GLOBAL_POSITION_INT: alt_m above mean sea level) and
+    its home (HOME_POSITION), the point its relative altitudes refer to."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    heading_deg: float | None
+    home_lat_deg: float
+    home_lon_deg: float
+    home_alt_m: float
+
+
 class UploadFailed(MissionTransferError):
     """An upload failed; ``outcome`` says what the vehicle holds now and what the
     bridge did about it (restored, cleared, or nothing)."""
@@ -230,6 +247,9 @@ class Bridge:
         self._send_lock = threading.Lock()
         self._stop = threading.Event()
         self._beater: threading.Thread | None = None
+        self.texts: deque = deque(maxlen=200)  # the vehicle's STATUSTEXTs, newest last
+        self.param = Param(self, timeout_s=max(DEFAULT_PARAM_TIMEOUT_S, timeout_s * 2 / 3),
+                           retries=max(DEFAULT_PARAM_RETRIES, retries))
 
     # -- connection ----------------------------------------------------------
 
@@ -321,6 +341,17 @@ class Bridge:
             return mavutil.interpret_px4_mode(hb.base_mode, hb.custom_mode)
         names = mavutil.mode_mapping_bynumber(self.vehicle_type) or {}
         return names.get(hb.custom_mode, str(hb.custom_mode))
+
+    @property
+    def param_bytewise(self) -> bool:
+        """PX4 packs integer parameters' bytes into PARAM_VALUE's float; ArduPilot casts them."""
+        return self.autopilot == mavlink.MAV_AUTOPILOT_PX4
+
+    def run_machine(self, machine) -> None:
+        """Drive a state machine with the CommandSender interface until it finishes."""
+        self._send_all(machine.start(time.monotonic()))
+        while not machine.finished:
+            self._step(machine)
 
     def latest(self, msg_type: str):
         """The last message of that type from the target system, or None."""
@@ -599,9 +630,7 @@ class Bridge:
             timeout_s=timeout_s,
             retries=retries,
         )
-        self._send_all(sender.start(time.monotonic()))
-        while not sender.finished:
-            self._step(sender)
+        self.run_machine(sender)
         assert sender.result is not None
         return sender.result
 
@@ -668,6 +697,47 @@ class Bridge:
             if waited_s >= timeout_s:
                 raise LinkError(f"the vehicle's clock is at {self._boot_s:.1f} s after {timeout_s:g} s; is it still booting?")
             self._pump_once(0.2)
+
+    def where(self, timeout_s: float = 30.0) -> VehicleWhere:
+        """Where the vehicle stands and where its home is, once it knows (ArduPilot has
+        neither before its EKF has a position): GLOBAL_POSITION_INT and HOME_POSITION
+        (asked for with MAV_CMD_REQUEST_MESSAGE), waited for up to ``timeout_s``."""
+        if self.telemetry is None:
+            self.request_telemetry()
+        deadline = time.monotonic() + timeout_s
+        asked = 0.0
+        while True:
+            pos, home = self.latest("GLOBAL_POSITION_INT"), self.latest("HOME_POSITION")
+            if pos is not None and home is not None and (pos.lat or pos.lon) and (home.latitude or home.longitude):
+                heading = None if pos.hdg == 65535 else pos.hdg / 100.0
+                return VehicleWhere(lat_deg=pos.lat / 1e7, lon_deg=pos.lon / 1e7, alt_m=pos.alt / 1000.0,
+                                    heading_deg=heading, home_lat_deg=home.latitude / 1e7,
+                                    home_lon_deg=home.longitude / 1e7, home_alt_m=home.altitude / 1000.0)
+            now = time.monotonic()
+            if now >= deadline:
+                have = "a position but no home" if pos is not None and (pos.lat or pos.lon) else "no position"
+                raise LinkError(f"the vehicle reported {have} within {timeout_s:g} s; is its GPS or EKF ready?")
+            if now - asked >= ARM_RETRY_S and home is None:
+                asked = now
+                self._send_all([mavlink.MAVLink_command_long_message(
+                    self.target_system, self.target_component, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                    mavlink.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0)])
+            self._pump_once(min(0.2, max(0.0, deadline - now)))
+
+    def prearm_reasons(self, listen_s: float = 1.5) -> tuple[bool | None, tuple[str, ...]]:
+        """Whether the vehicle's own pre-arm checks pass (SYS_STATUS's PREARM_CHECK
+        health bit, None where it does not say) and its reasons: MAV_CMD_RUN_PREARM_CHECKS
+        makes ArduPilot report them as "PreArm: ..." STATUSTEXTs."""
+        first = len(self.texts)
+        self.command_result(mavlink.MAV_CMD_RUN_PREARM_CHECKS, (), timeout_s=0.5, retries=2)
+        self._pump(listen_s)
+        reasons = tuple(dict.fromkeys(t.text for t in list(self.texts)[first:] if t.is_arming_check))
+        status = self.latest("SYS_STATUS")
+        bit = mavlink.MAV_SYS_STATUS_PREARM_CHECK
+        passing = None
+        if status is not None and status.onboard_control_sensors_present & bit:
+            passing = bool(status.onboard_control_sensors_health & bit)
+        return passing, reasons
 
     def arm(
         self,
@@ -917,11 +987,13 @@ class Bridge:
             self._boot_s = boot_ms / 1000.0  # the vehicle's clock
         if kind == "HEARTBEAT" and msg.get_srcComponent() == self.target_component:
             self._heartbeat = msg
+        elif kind == "STATUSTEXT":
+            self.texts.append(StatusText(msg.severity, str(msg.text)))
         if self._tracker is not None and kind in FlightTracker.KINDS:
             self._dispatch(self._tracker.feed(msg))
 
     def _addressed_to_us(self, msg) -> bool:
-        if msg.get_type() not in _MISSION_MESSAGES and msg.get_type() != "COMMAND_ACK":
+        if msg.get_type() not in _MISSION_MESSAGES and msg.get_type() not in ("COMMAND_ACK", "PARAM_VALUE"):
             return False
         if (msg.get_srcSystem(), msg.get_srcComponent()) != (
             self.target_system,

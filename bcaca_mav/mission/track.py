@@ -285,10 +285,10 @@ def _end_action(
         out.append(pts[0][None, :])
         toward.append(0)
         if k.is_plane:
-            out.append(_circle(pts[0], k.loiter_radius_m))
+            out.append(_circle(pts[0], k.loiter_flown_radius_m))
             toward.extend([0] * len(out[-1]))
     elif end_action == "LOITER" and k.is_plane:
-        out.append(_circle(pts[-1], k.loiter_radius_m))
+        out.append(_circle(pts[-1], k.loiter_flown_radius_m))
         toward.extend([len(pts) - 1] * len(out[-1]))
     points = np.vstack(out)
     keep = np.concatenate(([True], np.hypot(*np.diff(points, axis=0).T) > 1e-9))
@@ -347,11 +347,11 @@ def _fly_plane(
     goal = (float(end[0]), float(end[1]))
     if land and loiter_side:
         exit_xy = end - final_unit * approach_m
-        centre = exit_xy + k.loiter_radius_m * _rot(final_unit, loiter_side * math.pi / 2)
-        loiter = (float(centre[0]), float(centre[1]), float(k.loiter_radius_m), int(loiter_side))
+        centre = exit_xy + k.loiter_flown_radius_m * _rot(final_unit, loiter_side * math.pi / 2)
+        loiter = (float(centre[0]), float(centre[1]), float(k.loiter_flown_radius_m), int(loiter_side))
         f.alt_m = cruise_alt_m
         f.loiter_to_alt(
-            prev, loiter[:2], k.loiter_radius_m, loiter_side, k.loiter_land_alt_m, k.climb_rate_m_s, goal, n - 1, names[-1]
+            prev, loiter[:2], k.loiter_flown_radius_m, loiter_side, k.loiter_land_alt_m, k.climb_rate_m_s, goal, n - 1, names[-1]
         )
         f.waypoint((f.x, f.y), goal, 0.0, n - 1, names[-1])
         f.straight(k.rollout_m, n - 1)
