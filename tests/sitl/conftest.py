@@ -97,7 +97,8 @@ def _port_free(port: int) -> bool:
     return True
 
 
-def start_sitl(tmp_path: Path, *, speedup: float = 10, extra_args: tuple[str, ...] = ()) -> SitlInstance:
+def start_sitl(tmp_path: Path, *, speedup: float = 10, extra_args: tuple[str, ...] = (), vehicle: str = "copter",
+               params: dict[str, float] | None = None, home: str | None = None) -> SitlInstance:
     """Start one SITL on the lowest free instance number from the first one and return once
     SERIAL0 listens (numbers of stopped instances are used again, so that a session's dozen
     SITLs stay within a few numbers of its range)."""
@@ -107,7 +108,14 @@ def start_sitl(tmp_path: Path, *, speedup: float = 10, extra_args: tuple[str, ..
             break
     rundir = tmp_path / f"sitl{instance}"
     rundir.mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ, SPEEDUP=str(speedup), RUNDIR=str(rundir))
+    env = dict(os.environ, SPEEDUP=str(speedup), RUNDIR=str(rundir), VEHICLE=vehicle)
+    if params:
+        # Parameters a vehicle boots with beside its defaults (start.sh's EXTRA_DEFAULTS).
+        extra = rundir / "extra.parm"
+        extra.write_text("".join(f"{name} {value:g}\n" for name, value in params.items()))
+        env["EXTRA_DEFAULTS"] = str(extra)
+    if home is not None:
+        env["SITL_HOME"] = home
     proc = subprocess.run(["bash", str(START_SH), str(instance), *extra_args], env=env,
                           capture_output=True, text=True, timeout=60)
     if proc.returncode != 0:
@@ -119,8 +127,10 @@ def start_sitl(tmp_path: Path, *, speedup: float = 10, extra_args: tuple[str, ..
 def sitl_factory(tmp_path):
     started: list[SitlInstance] = []
 
-    def factory(*, speedup: float = 10, extra_args: tuple[str, ...] = ()) -> SitlInstance:
-        instance = start_sitl(tmp_path, speedup=speedup, extra_args=extra_args)
+    def factory(*, speedup: float = 10, extra_args: tuple[str, ...] = (), vehicle: str = "copter",
+                params: dict[str, float] | None = None, home: str | None = None) -> SitlInstance:
+        instance = start_sitl(tmp_path, speedup=speedup, extra_args=extra_args, vehicle=vehicle, params=params,
+                              home=home)
         started.append(instance)
         return instance
 
