@@ -35,7 +35,9 @@ from typing import Any
 import numpy as np
 import yaml
 
+from bcaca_mav import georef
 from bcaca_mav.errors import ConfigError, shown
+from bcaca_mav.geo import ORIGIN_CORNERS, GeoConfig
 from bcaca_mav.grid import Cell, GridMap, from_rows, load_image, load_matrix, load_movingai
 from bcaca_mav.planning.moves import HEADING_NAMES, MoveRules, ray_headings
 from bcaca_mav.planning.params import AcaParams, BcacaParams, ColonyParams, ExactParams
@@ -45,24 +47,9 @@ from bcaca_mav.vehicle import CopterKinematics, Kinematics, PlaneKinematics
 PLANNER_NAMES = ("bcaca", "bcaca-guided", "bcaca-paper", "aca", "exact")
 #: The default colony's on/off changes (ColonyParams), each a mission file key.
 COLONY_SWITCHES = ("learn", "dead_ends", "backtrack", "sample", "pheromone_bounds", "loop_erasure")
-ORIGIN_CORNERS = ("top-left", "top-right", "bottom-left", "bottom-right", "center")
 END_ACTIONS = ("RTL", "LAND", "LOITER")
 FIRMWARES = ("ardupilot", "px4")
 VEHICLE_TYPES = ("copter", "plane")
-
-
-@dataclass(frozen=True)
-class GeoConfig:
-    """Where the grid lies on Earth. origin_* is the point named by origin_at
-    (a corner of the map's outer edge, or its centre); rotation_deg turns the
-    grid's "up" (row 0 side) clockwise from true north."""
-
-    origin_lat_deg: float
-    origin_lon_deg: float
-    origin_alt_m: float
-    origin_at: str = "top-left"
-    cell_size_m: float = 10.0
-    rotation_deg: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -515,26 +502,22 @@ class _LocatedMap:
 
     @property
     def geo(self) -> GeoConfig:
-        from bcaca_mav.georef import checked_placement
-
-        return checked_placement(self.raster, self.ground_alt_m or 0.0)
+        return georef.checked_placement(self.raster, self.ground_alt_m or 0.0)
 
     def finish(self, start: Cell, vehicle: VehicleConfig) -> tuple[GridMap, GeoConfig]:
-        from bcaca_mav.georef import burn_zones, checked_placement, height_obstacles
-
         values = self.raster.values
         if self.values == "height":
             ground = float(values[start]) if self.ground_alt_m is None else self.ground_alt_m
             if not math.isfinite(ground):
                 raise ConfigError(f"{self.source}: the start cell {list(start)} has no height in the raster")
-            blocked = height_obstacles(values, ground + vehicle.cruise_alt_m, self.clearance_m)
+            blocked = georef.height_obstacles(values, ground + vehicle.cruise_alt_m, self.clearance_m)
         else:
             ground = self.ground_alt_m or 0.0
             blocked = ~(values == 0)  # NaN (no data) blocks too
         if self.zones:
-            blocked |= burn_zones(self.zones, self.raster, flight_alt_m=vehicle.cruise_alt_m,
+            blocked |= georef.burn_zones(self.zones, self.raster, flight_alt_m=vehicle.cruise_alt_m,
                                   clearance_m=self.clearance_m)
-        return GridMap(~blocked, name=self.source), checked_placement(self.raster, ground)
+        return GridMap(~blocked, name=self.source), georef.checked_placement(self.raster, ground)
 
 
 def _positions_given(root: _Node) -> list[tuple[float, float]]:
@@ -554,8 +537,6 @@ def _positions_given(root: _Node) -> list[tuple[float, float]]:
 
 
 def _located_map_from(node: _Node, base: Path, positions: list[tuple[float, float]]) -> _LocatedMap:
-    from bcaca_mav import georef
-
     kinds = [k for k in _LOCATED_KINDS if node.has(k)]
     others = [k for k in ("file", "rows") if node.has(k)]
     if len(kinds) + len(others) != 1:

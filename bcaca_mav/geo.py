@@ -24,12 +24,28 @@ across; the tests check 10 km.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import pymap3d
 
-from bcaca_mav.config import ORIGIN_CORNERS, GeoConfig
 from bcaca_mav.errors import ConfigError
+
+ORIGIN_CORNERS = ("top-left", "top-right", "bottom-left", "bottom-right", "center")
+
+
+@dataclass(frozen=True)
+class GeoConfig:
+    """Where the grid lies on Earth. origin_* is the point named by origin_at
+    (a corner of the map's outer edge, or its centre); rotation_deg turns the
+    grid's "up" (row 0 side) clockwise from true north."""
+
+    origin_lat_deg: float
+    origin_lon_deg: float
+    origin_alt_m: float
+    origin_at: str = "top-left"
+    cell_size_m: float = 10.0
+    rotation_deg: float = 0.0
 
 #: Above this extent (metres, the map's diagonal) the flat-sheet model starts to
 #: bend noticeably away from the ellipsoid; the builder logs a warning.

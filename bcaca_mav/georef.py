@@ -28,8 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from bcaca_mav.config import GeoConfig
 from bcaca_mav.errors import ConfigError, shown
+from bcaca_mav.geo import GeoConfig
 
 #: The largest distance between where the CRS puts a cell and where the fitted
 #: flat-sheet model puts it, as a share of a cell, before the map is refused.

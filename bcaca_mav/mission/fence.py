@@ -25,8 +25,7 @@ from collections import deque
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from bcaca_mav.config import GeoConfig
-from bcaca_mav.geo import cell2geodetic
+from bcaca_mav.geo import GeoConfig, cell2geodetic
 from bcaca_mav.grid import GridMap
 from bcaca_mav.mission.coords import deg_to_e7
 from bcaca_mav.mission.items import MissionItem

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from bcaca_mav import cli
 from bcaca_mav.cli import main
 from bcaca_mav.mission.formats.plan import read_plan
 from bcaca_mav.mission.formats.wpl import read_wpl
@@ -43,7 +44,7 @@ def test_export_matches_the_golden_files(fmt, tmp_path, capsys):
                          "--planner", "exact", "--fence")
     assert (code, err) == (0, "")
     names = GOLDEN_FILES[fmt]
-    assert out.splitlines() == [f"wrote {tmp_path / n}" for n in names]
+    assert out.splitlines() == [f"wrote {tmp_path / n}" for n in names] + [cli.OFFLINE_NOTE]
     for name in names:
         if os.environ.get("BCACA_UPDATE_GOLDEN"):
             GOLDEN.mkdir(parents=True, exist_ok=True)
@@ -60,7 +61,8 @@ def test_golden_files_read_back_the_same_mission():
 
 def test_export_png_from_the_suffix(tmp_path, capsys):
     code, out, _ = run(capsys, "export", MISSION, "-o", str(tmp_path / "p.png"), "--planner", "exact")
-    assert code == 0 and out.split() == ["wrote", str(tmp_path / "p.png"), "wrote", str(tmp_path / "p-convergence.png")]
+    assert code == 0 and out.splitlines() == [f"wrote {tmp_path / 'p.png'}", f"wrote {tmp_path / 'p-convergence.png'}",
+                                              cli.OFFLINE_NOTE]
 
 
 def test_show_prints_items_legs_turns_length_and_time(capsys):
