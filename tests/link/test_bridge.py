@@ -13,8 +13,8 @@ from link_fakes import FakeVehicle, mission
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from bcaca_mav.errors import ConfigError, LinkError, MissionTransferError
-from bcaca_mav.link import bridge as bridge_module
 from bcaca_mav.link.bridge import Bridge, ItemReached, Position, StatusText, load_signing_key
+from bcaca_mav.link.plugins import action as action_module
 from bcaca_mav.link.results import MissionResult
 from bcaca_mav.link.verify import item_differences, mission_differences
 from bcaca_mav.mission.items import Firmware, Mission, MissionItem, MissionType
@@ -389,7 +389,7 @@ def test_refused_stream_intervals_fall_back_to_request_data_stream(answer):
 
 
 def test_arm_waits_while_the_vehicle_is_not_ready_and_shows_why(monkeypatch):
-    monkeypatch.setattr(bridge_module, "ARM_RETRY_S", 0.05)
+    monkeypatch.setattr(action_module, "ARM_RETRY_S", 0.05)
     v = UdpVehicle(FakeVehicle(), autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, arm_refusals=3)
     events = []
     try:
@@ -403,7 +403,7 @@ def test_arm_waits_while_the_vehicle_is_not_ready_and_shows_why(monkeypatch):
 
 
 def test_arm_gives_up_after_the_armable_timeout_with_the_vehicles_reason(monkeypatch):
-    monkeypatch.setattr(bridge_module, "ARM_RETRY_S", 0.05)
+    monkeypatch.setattr(action_module, "ARM_RETRY_S", 0.05)
     v = UdpVehicle(FakeVehicle(), autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, arm_refusals=1000)
     try:
         with connect(v) as b, pytest.raises(LinkError) as info:

@@ -86,7 +86,7 @@ def test_the_round_trip_carries_over_to_the_next_transfer() -> None:
     assert measured.deadline <= 0.011
     with ScriptedVehicle() as vehicle, Bridge.connect(vehicle.url, timeout_s=3.0, fast_recovery=True) as bridge:
         bridge.upload_items(MissionType.MISSION, [_wp(0), _wp(1)])
-        assert bridge._rtt is not None and bridge._rtt[0] < 0.05
+        assert bridge.mission_raw._rtt is not None and bridge.mission_raw._rtt[0] < 0.05
 
 
 def test_read_back_after_an_accepted_upload_is_more_patient_than_a_download() -> None:

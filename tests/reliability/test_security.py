@@ -217,7 +217,7 @@ def test_a_signed_bridge_never_acts_on_an_unsigned_mission_ack(signed, monkeypat
     a signed one never sees it: one upload, one refusal counted."""
     sim, bridge = _session(signed)
     starts = []
-    make_uploader = bridge._uploader
+    make_uploader = bridge.mission_raw._uploader
 
     def forged_nack_then_upload(mission_type, items):
         if not starts:
@@ -226,7 +226,7 @@ def test_a_signed_bridge_never_acts_on_an_unsigned_mission_ack(signed, monkeypat
         starts.append(mission_type)
         return make_uploader(mission_type, items)
 
-    monkeypatch.setattr(bridge, "_uploader", forged_nack_then_upload)
+    monkeypatch.setattr(bridge.mission_raw, "_uploader", forged_nack_then_upload)
     try:
         bridge.upload_items(MissionType.RALLY, RALLY)
         held = sim.vehicle().mission(MissionType.RALLY)
