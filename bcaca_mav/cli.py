@@ -58,6 +58,7 @@ from bcaca_mav.workflow import (
     fly,
     mission_for_vehicle,
     plan_mission,
+    upload_source,
 )
 
 #: What the offline commands say of the vehicle they plan for.
@@ -235,8 +236,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"the bundled simulator's speed-up, {SIM_SPEEDUP_RANGE[0]:g}..{SIM_SPEEDUP_RANGE[1]:g} "
                         f"(default {DEFAULT_SIM_SPEEDUP:g})")
     f.add_argument("--arm-timeout-s", type=_positive_float, default=DEFAULT_ARM_TIMEOUT_S,
-                   help="how long to wait for a vehicle that is not ready to arm yet (e.g. ArduPilot's PreArm "
-                        f"checks while it boots), asking again every second (default {DEFAULT_ARM_TIMEOUT_S:g})")
+                   help="how long to wait for a vehicle that is not ready yet: for its position and home before "
+                        "the upload, then to arm (e.g. ArduPilot's PreArm checks while it boots), asking again "
+                        f"every second (default {DEFAULT_ARM_TIMEOUT_S:g})")
     f.add_argument("--no-verify", action="store_true", help="skip the read-back comparison after the upload")
     f.add_argument("--flight-timeout-s", type=_positive_float, default=600.0,
                    help="give up following the flight after this many seconds (default 600)")
@@ -411,10 +413,10 @@ def print_upload_notes(report) -> None:
 
 def cmd_upload(args: argparse.Namespace) -> int:
     set_params = _set_params(args)
+    source = upload_source(args.file, fence=args.fence, planner=args.planner, seed=args.seed)
     with _connect(args) as bridge:
         bridge.wait_until_booted()
-        mission, fit, findings = mission_for_vehicle(bridge, args.file, fence=args.fence, planner=args.planner,
-                                                     seed=args.seed, set_params=set_params)
+        mission, fit, findings = mission_for_vehicle(bridge, source, set_params=set_params)
         if fit is not None:
             print_fit(fit)
         else:

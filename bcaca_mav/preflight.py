@@ -60,9 +60,12 @@ def _nav_items(items: Sequence[MissionItem], home_at_seq0: bool) -> list[Mission
 
 
 def check_mission(items: Sequence[MissionItem], params: Mapping[str, float], *, firmware: str,
-                  vehicle_type: str, home_at_seq0: bool) -> Preflight:
+                  vehicle_type: str, home_at_seq0: bool, from_ground: bool = True) -> Preflight:
     """The pre-arm rules for this firmware and vehicle type over ``items`` (as the
-    mission is built for the firmware: seq 0 is home where ``home_at_seq0``)."""
+    mission is built for the firmware: seq 0 is home where ``home_at_seq0``).
+    ``from_ground``: the mission is to be started on the ground (fly); an upload
+    alone may be for a vehicle in the air, where a mission without a takeoff is
+    fine, so there the takeoff rule is a note."""
     items = tuple(items)
     findings: list[Finding] = []
     if firmware == "ardupilot":
@@ -75,7 +78,8 @@ def check_mission(items: Sequence[MissionItem], params: Mapping[str, float], *, 
             findings.append(Finding(
                 "takeoff", f"the mission's first navigation item is MAV_CMD {nav[0].command}, not a takeoff: "
                 "ArduPilot on the ground does not start such a mission in AUTO (\"Auto: Missing Takeoff Cmd\"); "
-                "add a NAV_TAKEOFF first", refused=True))
+                "add a NAV_TAKEOFF first" + ("" if from_ground else " (in the air it starts as it is)"),
+                refused=from_ground))
     elif firmware == "px4":
         finding = _px4_takeoff_land_rule(_nav_items(items, home_at_seq0), params)
         if finding is not None:

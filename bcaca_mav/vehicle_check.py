@@ -121,11 +121,13 @@ def vehicle_kind(bridge: Bridge) -> str:
 def fit_to_vehicle(bridge: Bridge, config: MissionConfig, result: PlanResult, mission: Mission, *,
                    set_params: Sequence[tuple[str, float]] = (), from_vehicle: bool = False,
                    fence: bool = False, position_timeout_s: float = 30.0,
-                   check_position: bool = True) -> VehicleFit:
+                   check_position: bool = True, from_ground: bool = True) -> VehicleFit:
     """Fit the planned mission to the vehicle on ``bridge`` (see the module docstring).
     UnflyableError (exit 3) for a mission this vehicle cannot fly, naming the turn or
     leg and the parameter; VehiclePositionError (exit 4) for a vehicle that stands
-    off the start cell; ConfigError for a mission file of another vehicle type."""
+    off the start cell; ConfigError for a mission file of another vehicle type.
+    ``from_ground``: the mission will be started on the ground (fly, check), so the
+    rules that hold only there refuse; else they are notes."""
     kind = vehicle_kind(bridge)
     if kind != config.vehicle.vehicle_type:
         raise ConfigError(f"{config.source}: vehicle.type is {config.vehicle.vehicle_type}, but the vehicle on "
@@ -161,7 +163,7 @@ def fit_to_vehicle(bridge: Bridge, config: MissionConfig, result: PlanResult, mi
     if where is not None:
         mission = replace(mission, home=(where.home_lat_deg, where.home_lon_deg, where.home_alt_m))
     preflight = check_mission(mission.items, raw, firmware=vehicle.firmware, vehicle_type=kind,
-                              home_at_seq0=mission.firmware.value == "ardupilot")
+                              home_at_seq0=mission.firmware.value == "ardupilot", from_ground=from_ground)
     for refusal in preflight.refusals:
         raise UnflyableError(f"{config.source}: this vehicle would refuse the mission: {refusal.message}")
     mission = replace(mission, items=preflight.items)

@@ -368,34 +368,51 @@ def obstacle_cells_on_track(config: MissionConfig,
     return tuple(seen)
 
 
-def mission_for_vehicle(bridge: Bridge, path: str | Path, *, fence: bool = False, planner: str | None = None,
-                        seed: int | None = None, set_params: Sequence[tuple[str, float]] = (),
-                        from_vehicle: bool = False, check_position: bool = False,
-                        position_timeout_s: float = DEFAULT_ARM_TIMEOUT_S) -> tuple[Mission, VehicleFit | None,
-                                                                                    tuple[Finding, ...]]:
-    """The mission to upload to the vehicle on ``bridge``: a mission file is planned and
-    fitted to the vehicle (bcaca_mav.vehicle_check); a .plan or .waypoints file goes as
-    it is, but through the mission's pre-arm rules with the vehicle's parameters."""
+@dataclass(frozen=True)
+class UploadSource:
+    """What `upload` sends, read before any link is opened: a mission file planned
+    and built (config and result kept, to fit it to the vehicle), or a .plan /
+    .waypoints file's mission as it is."""
+
+    path: Path
+    mission: Mission
+    config: MissionConfig | None = None
+    result: PlanResult | None = None
+    fence: bool = False
+
+
+def upload_source(path: str | Path, *, fence: bool = False, planner: str | None = None,
+                  seed: int | None = None) -> UploadSource:
+    """Read (and for a mission file, plan and build) what an upload sends; bad input
+    fails here, before a link is opened."""
     path = Path(path)
     if path.suffix.lower() in (".yaml", ".yml"):
         config = load_mission(path, planner=planner, seed=seed)
         result, mission = build_from_config(config, fence=fence)
-        fit = fit_to_vehicle(bridge, config, result, mission, set_params=set_params, fence=fence,
-                             from_vehicle=from_vehicle, check_position=check_position,
-                             position_timeout_s=position_timeout_s)
+        return UploadSource(path, mission, config, result, fence)
+    return UploadSource(path, mission_from_file(path, fence=fence), fence=fence)
+
+
+def mission_for_vehicle(bridge: Bridge, source: UploadSource, *, set_params: Sequence[tuple[str, float]] = (),
+                        ) -> tuple[Mission, VehicleFit | None, tuple[Finding, ...]]:
+    """The mission to upload to the vehicle on ``bridge``: a mission file's is fitted to
+    the vehicle (bcaca_mav.vehicle_check; where it stands is left to fly, which arms);
+    a .plan or .waypoints file's goes as it is, through the mission's pre-arm rules
+    with the vehicle's parameters."""
+    if source.config is not None and source.result is not None:
+        fit = fit_to_vehicle(bridge, source.config, source.result, source.mission, set_params=set_params,
+                             fence=source.fence, check_position=False, from_ground=False)
         return fit.mission, fit, fit.findings
-    if from_vehicle:
-        raise ConfigError(f"{path}: --from-vehicle plans from where the vehicle stands; it needs a mission file (.yaml)")
-    mission = mission_from_file(path, fence=fence)
     for name, value in set_params:
         bridge.param.set(name, value)
     kind = vehicle_kind(bridge)
     read = bridge.param.get(names_to_read(bridge.firmware.value, kind))
+    mission = source.mission
     preflight = check_mission(mission.items, {n: v.value for n, v in read.values.items()},
                               firmware=bridge.firmware.value, vehicle_type=kind,
-                              home_at_seq0=mission.firmware is Firmware.ARDUPILOT)
+                              home_at_seq0=mission.firmware is Firmware.ARDUPILOT, from_ground=False)
     for refusal in preflight.refusals:
-        raise UnflyableError(f"{path}: this vehicle would refuse the mission: {refusal.message}")
+        raise UnflyableError(f"{source.path}: this vehicle would refuse the mission: {refusal.message}")
     return replace(mission, items=preflight.items), None, preflight.findings
 
 

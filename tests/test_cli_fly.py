@@ -162,23 +162,26 @@ def test_a_fence_breach_fails_the_flight(monkeypatch, capsys: pytest.CaptureFixt
     assert "stayed out of every obstacle cell" in out and "fence breached 1 times; first: Fence Breached" in out
 
 
-def test_fly_waits_for_an_armable_vehicle_and_prints_its_prearm_reason(capsys: pytest.CaptureFixture[str]) -> None:
-    # Not armable for the first 100 simulated seconds: 5 s of wall time at 20x, more
-    # than planning, connecting and uploading take. Telemetry as fly's own simulator
+def test_fly_waits_for_a_vehicle_that_has_no_position_yet(capsys: pytest.CaptureFixture[str]) -> None:
+    # No position (and no home) for the first 100 simulated seconds: 5 s of wall time at
+    # 20x, more than planning and connecting take. Where the vehicle stands is checked
+    # before the upload, so fly waits for it there. Telemetry as fly's own simulator
     # has it (bcaca-sim's default cap, 10 Hz of wall time, leaves gaps at 20x).
     home = build_from_config(load_mission(MISSION))[1].home  # the start cell, as fly's own simulator
     config = SimulatorConfig(listen="udpin:127.0.0.1:0", home=home, speedup=20, ready_after_s=100, telemetry_max_hz=80)
     with Simulator(config) as sim:
         assert main(["fly", MISSION, "--connect", sim.connect_url, "--arm-timeout-s", "60"]) == 0
     out = capsys.readouterr().out
-    reasons = [line for line in out.splitlines() if line.startswith("vehicle: Arm: ")]  # ArduPilot's words
-    assert reasons and len(reasons) == len(set(reasons))  # asked every second, each reason shown once
+    assert "on the start cell's centre" in out
     assert "mission completed" in out
 
 
-def test_fly_gives_up_on_a_vehicle_that_never_becomes_armable(capsys: pytest.CaptureFixture[str]) -> None:
+def test_fly_refuses_a_vehicle_off_the_start_cell_before_anything_goes_up(capsys: pytest.CaptureFixture[str]) -> None:
     with Simulator(SimulatorConfig(listen="udpin:127.0.0.1:0", home=HOME, speedup=5, ready_after_s=3600)) as sim:
         assert main(["fly", MISSION, "--connect", sim.connect_url, "--arm-timeout-s", "1.5"]) == 4
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "refused to arm" in err and "its last reason: Arm: " in err
+        assert sim.vehicle(1).mission() == []  # nothing went up
+    captured = capsys.readouterr()
+    err = captured.err
+    assert err.count("\n") == 1 and "the vehicle stands 95.3 m N of the start cell [19, 0]'s centre" in err
+    assert "--from-vehicle" in err and "uploaded" not in captured.out
 
