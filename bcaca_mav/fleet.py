@@ -33,6 +33,7 @@ from bcaca_mav.link.bridge import Bridge, OnFailure, UploadFailed, UploadReport
 from bcaca_mav.link.shared import SharedLink
 from bcaca_mav.mission.items import Mission
 from bcaca_mav.planning.result import PlanResult
+from bcaca_mav.vehicle_check import fit_to_vehicle
 from bcaca_mav.workflow import (
     DEFAULT_ARM_TIMEOUT_S,
     DEFAULT_SIM_SPEEDUP,
@@ -72,6 +73,9 @@ def build_entry(entry: FleetEntry, fence: bool = False) -> BuiltMission:
         return BuiltMission(entry.name, None, None, time.perf_counter() - started, str(exc))
     return BuiltMission(entry.name, result, mission, time.perf_counter() - started)
 
+
+#: What a vehicle holds when its mission was refused before the upload began.
+NOTHING_SENT = "nothing was uploaded: the vehicle holds what it held before"
 
 #: Stages a vehicle goes through; an outcome names the last one it reached.
 PLAN, LINK, UPLOAD, FLIGHT, DONE = "plan", "link", "upload", "flight", "done"
@@ -237,12 +241,25 @@ def _fly_all(link, sim, entries, built, sysids, options: FleetOptions, tell) -> 
         with lock:
             outcomes[i] = replace(outcomes[i], **changes)
 
+    fitted: dict[int, tuple] = {}  # i -> (config, result, mission) as fitted to its vehicle
+
     def upload(i: int) -> None:
-        bridge, mission, name = bridges[i], built[i].mission, built[i].name
+        bridge, b, name = bridges[i], built[i], built[i].name
         update(i, stage=UPLOAD)
         try:
             bridge.wait_until_booted()  # a vehicle just started takes no upload yet
-            report = bridge.upload(mission, verify=options.verify, on_failure=options.on_failure)
+            # Each vehicle decides as for fly: its parameters, where it stands, its pre-arm rules.
+            try:
+                fit = fit_to_vehicle(bridge, entries[i].config, b.result, b.mission, fence=options.fence,
+                                     position_timeout_s=options.arm_timeout_s)
+            except BcacaMavError as exc:
+                update(i, error=str(exc), holding=NOTHING_SENT)
+                tell(name, sysids[i], f"NOT uploaded: {exc}")
+                return
+            fitted[i] = (fit.config, fit.result, fit.mission)
+            for line in fit.lines():
+                tell(name, sysids[i], line)
+            report = bridge.upload(fit.mission, verify=options.verify, on_failure=options.on_failure)
         except UploadFailed as exc:
             holding = exc.outcome.line()
             update(i, error=str(exc).removesuffix(f"; {holding}"), holding=holding)
@@ -257,12 +274,13 @@ def _fly_all(link, sim, entries, built, sysids, options: FleetOptions, tell) -> 
         tell(name, sysids[i], f"uploaded {sum(report.counts.values())} items in {report.elapsed_s:.2f} s, {checked}")
 
     def fly(i: int) -> None:
-        bridge, b, entry = bridges[i], built[i], entries[i]
+        bridge, b = bridges[i], built[i]
+        config, result, mission = fitted[i]
         try:
             bridge.arm(armable_timeout_s=options.arm_timeout_s)
             bridge.start_mission()
             tell(b.name, sysids[i], "armed; mission started")
-            flight = bridge.monitor(timeout_s=options.flight_timeout_s, mission=b.mission)
+            flight = bridge.monitor(timeout_s=options.flight_timeout_s, mission=mission)
         except BcacaMavError as exc:
             update(i, error=str(exc))
             tell(b.name, sysids[i], f"flight FAILED: {exc}")
@@ -270,7 +288,7 @@ def _fly_all(link, sim, entries, built, sysids, options: FleetOptions, tell) -> 
         breaches = flight.fence_breaches
         if sim is not None and not breaches:
             breaches = simulator_breaches(sim, sysids[i])
-        report = flight_report(entry.config, b.result, b.mission, outcomes[i].upload, flight, breaches)
+        report = flight_report(config, result, mission, outcomes[i].upload, flight, breaches)
         update(i, stage=DONE, report=report)
         tell(b.name, sysids[i], "flown to the end" if report.ok else "flight did NOT end as planned")
 

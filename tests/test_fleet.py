@@ -12,7 +12,7 @@ from bcaca_mav.cli import fleet_vehicle_line as fly_batch_line
 from bcaca_mav.cli import main
 from bcaca_mav.config import load_fleet, load_mission
 from bcaca_mav.errors import LinkError
-from bcaca_mav.fleet import DONE, PLAN, UPLOAD, FleetOptions, fly_fleet
+from bcaca_mav.fleet import DONE, NOTHING_SENT, PLAN, UPLOAD, FleetOptions, fly_fleet
 from bcaca_mav.link.shared import SharedLink
 from bcaca_mav.workflow import build_from_config
 from sim import Simulator, SimulatorConfig
@@ -126,7 +126,8 @@ def test_the_fleet_flies_together_each_from_its_own_home_and_an_unflyable_missio
 
 
 def test_a_vehicle_whose_link_drops_fails_alone_and_says_what_it_holds(tmp_path) -> None:
-    """Vehicle 2 goes deaf and silent just before the uploads; 1 and 3 fly on."""
+    """Vehicle 2 goes deaf and silent just before the uploads; 1 and 3 fly on. Its
+    parameters are read first, so it fails there, before anything goes up."""
 
     def drop_vehicle_2(link, sim) -> None:
         sim.reboot(downtime_s=300.0, sysid=2)
@@ -136,8 +137,8 @@ def test_a_vehicle_whose_link_drops_fails_alone_and_says_what_it_holds(tmp_path)
     one, two, three = report.outcomes
     assert one.ok and three.ok, [(o.name, o.stage, o.error) for o in report.outcomes]
     assert not two.ok and two.stage == UPLOAD and two.report is None
-    assert "TIMEOUT" in two.error or "no answer" in two.error.lower()
-    assert "could not be read back" in two.holding and two.holding not in two.error
+    assert "went silent while its parameters were read" in two.error
+    assert two.holding == NOTHING_SENT and two.holding not in two.error
     assert [o.name for o in report.failed] == ["v1"]
 
 
