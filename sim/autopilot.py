@@ -15,6 +15,11 @@ owns no socket and reads no clock:
 - ``poll(now)`` returns what wall time makes due: the 1 Hz HEARTBEAT, the
   telemetry streams, mission-transfer retries.
 
+The vehicle flies with its parameters (``params``, a ``ParamServer``): the
+airframe's limits come from the firmware's parameter table (unless a test pins
+``limits``), and a PARAM_SET that changes one of them changes the flight from
+then on.
+
 Telemetry intervals are simulated time (as in SITL), capped at a wall rate so
 that a fast clock does not flood the link; the heartbeat and MISSION_CURRENT
 run at 1 Hz wall time, the rates ground stations use to judge a link.
@@ -24,7 +29,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -54,6 +59,7 @@ from .missions import (
     MissionServer,
     statustext,
 )
+from .params import FrozenParams, ParamServer
 from .vehicle import (
     EventKind,
     Hold,
@@ -80,9 +86,9 @@ _INT32_MAX = 2**31 - 1
 
 _B = Behaviour
 
+# what both firmwares announce; the parameter encoding bits come from the firmware's ParamPolicy
 CAPABILITIES = (
     M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
-    | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
     | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
     | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
@@ -119,6 +125,8 @@ class AutopilotConfig:
     max_track_points: int = 200_000
     # the firmware's mission-transfer policy, unless a test wants other timeouts
     transfer: TransferPolicy | None = None
+    # parameter values over the firmware's defaults (NAME -> value, checked by SimulatorConfig)
+    params: Mapping[str, float] = FrozenParams()
 
 
 @dataclass
@@ -170,7 +178,13 @@ class Autopilot:
         self.profile: FirmwareProfile = firmware_profile(self.firmware, self.vehicle_type)
         lat, lon, alt = config.home
         self.frame = LocalFrame(lat, lon, alt)
-        self.vehicle = Vehicle(self.vehicle_type, self.frame, limits)
+        overrides = dict(config.params)
+        if self.profile.sysid_param is not None:
+            overrides.setdefault(self.profile.sysid_param, float(self.sysid))
+        self.params = ParamServer(self.profile.params, self.profile.param_policy, overrides, self._param_changed)
+        # limits a test pins stay; otherwise they follow the parameters
+        self._pinned_limits = limits is not None
+        self.vehicle = Vehicle(self.vehicle_type, self.frame, limits or self._limits_from_params())
         self.vehicle.heading_rad = math.radians(config.home_heading_deg)
         self.missions = MissionServer(
             self.profile, config.max_items, self._home_item, config.transfer, self.booting, self._mission_running
@@ -293,6 +307,8 @@ class Autopilot:
         return comp in (0, self.compid)
 
     def handle(self, msg: Any, src: Source, now: float) -> list[Outgoing]:
+        if self.params.handles(msg):
+            return self.params.receive(msg, src)
         if self.missions.handles(msg):
             out = self.missions.receive(msg, src, now)
             return out + self._after_mission_change()
@@ -300,6 +316,36 @@ class Autopilot:
         if handler is None:
             return []
         return handler(msg, src, now) + self._take_pending()
+
+    def _limits_from_params(self) -> VehicleLimits | None:
+        derive = self.profile.limits_from_params
+        return None if derive is None else derive(self.params.values)
+
+    def _param_changed(self, name: str) -> None:
+        """A parameter changed: the airframe flies with the new limits from now on. A speed,
+        climb or sink rate that a DO_CHANGE_SPEED (or the like) set stays as it is."""
+        limits = None if self._pinned_limits else self._limits_from_params()
+        if limits is None or limits == self.vehicle.limits:
+            return
+        v = self.vehicle
+        old = v.limits
+        v.limits = limits
+        if v.cruise_speed_m_s == old.cruise_speed_m_s:
+            v.cruise_speed_m_s = limits.cruise_speed_m_s
+        if v.climb_rate_m_s == old.climb_rate_m_s:
+            v.climb_rate_m_s = limits.climb_rate_m_s
+        if v.sink_rate_m_s == old.sink_rate_m_s:
+            v.sink_rate_m_s = limits.sink_rate_m_s
+        log.info("sysid %d: %s changed; limits now %s", self.sysid, name, limits)
+
+    def arm_refusal(self) -> str | None:
+        """Why a check the mission, the fence or a parameter can trip refuses arming, or None."""
+        plans = {t: self.missions.stored(t) for t in MissionType}
+        for check in self.profile.arm_checks:
+            why = check.refusal(self.params.values, plans)
+            if why is not None:
+                return self.profile.arm_refused_prefix + why
+        return None
 
     def _take_pending(self) -> list[Outgoing]:
         out, self._pending = self._pending, []
@@ -630,6 +676,10 @@ class Autopilot:
                 readiness = self.profile.readiness
                 text = unarmable.format(mode=self.mode.name)
                 return self._refuse(report.unarmable_result, text, readiness.refused_severity)
+            refusal = None if force else self.arm_refusal()
+            if refusal is not None:
+                readiness = self.profile.readiness
+                return self._refuse(readiness.refused_result, refusal, readiness.refused_severity)
             self.armed = True
             self._record_track()  # the track starts where the vehicle stood when armed
             self._start_behaviour()
@@ -965,7 +1015,8 @@ class Autopilot:
     def autopilot_version(self) -> Any:
         major, minor, patch = self.profile.sw_version
         version = (major << 24) | (minor << 16) | (patch << 8) | 255  # 255: official release
-        return M.MAVLink_autopilot_version_message(CAPABILITIES, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, self.sysid)
+        capabilities = CAPABILITIES | self.profile.param_policy.capabilities
+        return M.MAVLink_autopilot_version_message(capabilities, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, self.sysid)
 
     def _home_item(self) -> MissionItem | None:
         """Home as seq 0 of a download; None (0, 0, 0 on the wire) until the EKF is ready."""

@@ -88,14 +88,18 @@ class VehicleLimits:
     l1_damping: float = 0.75  # NAVL1_DAMPING
     takeoff_pitch_deg: float = 15.0  # NAV_TAKEOFF param1 when the item gives none
     flare_alt_m: float = 3.0  # LAND_FLARE_ALT
-    flare_sec_s: float = 2.0  # LAND_FLARE_SEC
-    flare_sink_m_s: float = 0.5  # TECS_LAND_SINK: the sink rate held after the flare
+    flare_sec_s: float = 3.0  # LAND_FLARE_SEC (plane.parm)
+    flare_sink_m_s: float = 0.25  # TECS_LAND_SINK: the sink rate held after the flare
     vert_accel_m_s2: float = 7.0  # TECS_VERT_ACC: how hard the takeoff climb levels off
+
+    # The firmware profiles derive the limits from their parameter tables (sim/firmware);
+    # these are the airframes' values where no parameter says otherwise, and ArduPilot
+    # SITL's defaults where one does.
 
     @classmethod
     def copter(cls) -> VehicleLimits:
-        # Close to ArduCopter's defaults (WPNAV_SPEED 10 m/s here, WPNAV_ACCEL,
-        # WPNAV_SPEED_UP/DN, LAND_SPEED, WPNAV_RADIUS, RTL_ALT).
+        # ArduCopter 4.8's WP_SPD 10 m/s, WP_ACC 2.5, WP_SPD_UP 2.5, WP_SPD_DN 1.5,
+        # LAND_SPD_MS 0.5, WP_RADIUS_M 2, RTL_ALT_M 15.
         return cls(
             cruise_speed_m_s=10.0,
             min_speed_m_s=0.0,
@@ -114,13 +118,13 @@ class VehicleLimits:
 
     @classmethod
     def plane(cls) -> VehicleLimits:
-        # ArduPlane's defaults: AIRSPEED_CRUISE 22 m/s, AIRSPEED_MIN 9, AIRSPEED_MAX 22
-        # (30 here, for DO_CHANGE_SPEED), ROLL_LIMIT_DEG 65 (the radius below is
+        # ArduPlane SITL's defaults (plane.parm): AIRSPEED_CRUISE 22 m/s, AIRSPEED_MIN 10,
+        # AIRSPEED_MAX 30, ROLL_LIMIT_DEG 65 (the radius below is
         # v^2 / (g tan 65 deg) at cruise), TECS_CLMB_MAX 5 m/s, TECS_SINK_MAX 5 m/s,
         # WP_RADIUS 50 m, WP_LOITER_RAD 80 m, TKOFF_ALT 50 m, RTL_ALTITUDE 100 m.
         return cls(
             cruise_speed_m_s=22.0,
-            min_speed_m_s=9.0,
+            min_speed_m_s=10.0,
             max_speed_m_s=30.0,
             accel_m_s2=2.0,
             yaw_rate_deg_s=0.0,

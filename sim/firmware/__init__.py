@@ -23,19 +23,25 @@ A profile says:
   REQUEST_DATA_STREAM id carries, what SET_MESSAGE_INTERVAL answers;
 - arming readiness: how long after boot the vehicle refuses to arm, with
   which COMMAND_ACK result and STATUSTEXT;
-- modes, and how the mission, landing and arming are reported.
+- modes, and how the mission, landing and arming are reported;
+- parameters: the table of names, MAV_PARAM_TYPEs, units and defaults
+  (``params``), how the parameter protocol answers (``param_policy``), the
+  pre-arm checks a mission or a parameter can trip (``arm_checks``), and how
+  the parameters make the airframe's limits (``limits_from_params``).
 """
 
 from __future__ import annotations
 
 import enum
 import math
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from ..items import Firmware, MissionItem, MissionType, VehicleType, to_float32
+from ..vehicle import GRAVITY_M_S2, VehicleLimits
 
 M = mavlink
 ACCEPTED = M.MAV_MISSION_ACCEPTED
@@ -363,6 +369,142 @@ class Reporting:
     land_reached: bool = True
 
 
+# ---------------------------------------------------------------------- parameters
+
+# MAV_PARAM_TYPE -> (bits, signed) of the integer the firmware stores
+INT_TYPES: Mapping[int, tuple[int, bool]] = {
+    M.MAV_PARAM_TYPE_UINT8: (8, False),
+    M.MAV_PARAM_TYPE_INT8: (8, True),
+    M.MAV_PARAM_TYPE_UINT16: (16, False),
+    M.MAV_PARAM_TYPE_INT16: (16, True),
+    M.MAV_PARAM_TYPE_UINT32: (32, False),
+    M.MAV_PARAM_TYPE_INT32: (32, True),
+}
+
+
+def int_range(mav_type: int) -> tuple[int, int]:
+    """The values an integer parameter type can hold."""
+    bits, signed = INT_TYPES[mav_type]
+    return (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if signed else (0, (1 << bits) - 1)
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter as a firmware keeps it.
+
+    ``default``: the value the firmware boots with (ArduPilot: as SITL boots, its
+    .parm files applied). ``valid``: the documented range, inclusive; a
+    SimulatorConfig outside it is refused (the wire does what the firmware does,
+    see ``ParamPolicy``). ``source``: where the row comes from.
+    """
+
+    name: str
+    mav_type: int
+    default: float
+    unit: str = ""
+    valid: tuple[float, float] | None = None
+    source: str = ""
+
+    @property
+    def integer(self) -> bool:
+        return self.mav_type in INT_TYPES
+
+
+@dataclass(frozen=True)
+class ParamPolicy:
+    """How a firmware answers the parameter protocol (mavlink.io's parameter service)."""
+
+    # integers travel byte-wise in the float field (PX4) or cast to float (ArduPilot)
+    bytewise: bool
+    # AUTOPILOT_VERSION capability bits that announce the encoding
+    capabilities: int
+    # names are looked up ignoring case, and a by-name reply carries the name as asked
+    case_insensitive: bool
+    # PARAM_REQUEST_READ reads by name for every negative index (PX4) or for -1 only
+    by_name_if_negative: bool
+    # a by-name reply, and a PARAM_SET echo, carry the request's index -1 (65535 on the
+    # wire) rather than the parameter's own index
+    echo_request_index: bool
+    # the PARAM_SET echo goes to every link (ArduPilot: send_to_active_channels) or back
+    # on the requesting one
+    echo_to_all: bool
+    # PARAM_SET is ignored unless its param_type is the parameter's (PX4)
+    set_type_must_match: bool
+    # an unknown name or index: PARAM_ERROR DOES_NOT_EXIST (PX4), else no reply at all
+    unknown_param_error: bool
+    # PARAM_REQUEST_LIST starts with the _HASH_CHECK value (PX4)
+    hash_check: bool
+
+    def stored(self, spec: ParamSpec, value: float) -> float | None:
+        """What the firmware keeps when told ``value`` (decoded); None: the set is ignored."""
+        if not math.isfinite(value):
+            return None  # ArduPilot's set_float ignores NaN and infinities; PX4's int bits are finite
+        if not spec.integer:
+            return to_float32(value)
+        if self.bytewise:
+            return float(int(value))
+        # ArduPilot AP_Param::set_float: 0.01 toward the sign, truncated, clamped to the type
+        # ([SITL] INT8 300 -> 127, -2.6 -> -2, 1.995 -> 2)
+        low, high = int_range(spec.mav_type)
+        nudged = value + (0.01 if value >= 0 else -0.01)
+        return float(min(high, max(low, int(nudged))))
+
+
+def limits_from(
+    base: VehicleLimits, fields: Mapping[str, str], specs: Sequence[ParamSpec], params: Mapping[str, float]
+) -> VehicleLimits:
+    """``base`` with each field (a VehicleLimits name) taken from its parameter. A value outside
+    the parameter's documented range flies as the nearest end of it: the wire stores what the
+    firmware stores, but the kinematics need a sane number (a 500 degree bank has no radius)."""
+    bounds = {spec.name: spec.valid for spec in specs}
+
+    def value(name: str) -> float:
+        low, high = bounds.get(name) or (-math.inf, math.inf)
+        return min(high, max(low, params[name]))
+
+    limits = replace(base, **{f: value(name) for f, name in fields.items()})
+    if base.min_turn_radius_m > 0.0:  # a fixed wing: its bank limit makes its turn radius at cruise
+        cruise = limits.cruise_speed_m_s
+        limits = replace(
+            limits,
+            min_speed_m_s=min(limits.min_speed_m_s, cruise),
+            max_speed_m_s=max(limits.max_speed_m_s, cruise),
+            min_turn_radius_m=cruise**2 / (GRAVITY_M_S2 * math.tan(math.radians(limits.bank_limit_deg))),
+        )
+    else:
+        limits = replace(limits, max_speed_m_s=max(limits.max_speed_m_s, limits.cruise_speed_m_s))
+    return limits
+
+
+# a firmware without a parameter table: nothing to encode, nothing announced
+_NO_POLICY = ParamPolicy(False, 0, False, False, True, False, False, False, False)
+
+
+class ArmCheck(Protocol):
+    """A pre-arm check a mission or a parameter can trip."""
+
+    def refusal(self, params: Mapping[str, float], plans: Mapping[MissionType, Sequence[MissionItem]]) -> str | None:
+        """The reason arming is refused (without the firmware's prefix), or None."""
+        ...
+
+
+@dataclass(frozen=True)
+class MissionArmCheck:
+    """Refused while the mission holds ``command`` and parameter ``param`` is ``refused_value``."""
+
+    command: int
+    param: str
+    refused_value: float
+    text: str
+    source: str = ""
+
+    def refusal(self, params: Mapping[str, float], plans: Mapping[MissionType, Sequence[MissionItem]]) -> str | None:
+        if params.get(self.param) != self.refused_value:
+            return None
+        mission = plans.get(MissionType.MISSION, ())
+        return self.text if any(item.command == self.command for item in mission) else None
+
+
 @dataclass(frozen=True)
 class FirmwareProfile:
     firmware: Firmware
@@ -393,6 +535,20 @@ class FirmwareProfile:
     mode_aliases: Mapping[int, str] = field(default_factory=dict)
     # the first flyable mission seq (1 when seq 0 is home)
     first_seq: int = 0
+    # the parameter table, in the order PARAM_REQUEST_LIST sends it
+    params: tuple[ParamSpec, ...] = ()
+    param_policy: ParamPolicy = field(default_factory=lambda: _NO_POLICY)
+    # the parameter that holds the system id (its value is the vehicle's sysid)
+    sysid_param: str | None = None
+    # checks before arming that the mission, the fence or a parameter can trip; the
+    # refusal is arm_refused_prefix + the check's text, with readiness' result and severity
+    arm_checks: tuple[ArmCheck, ...] = ()
+    arm_refused_prefix: str = "Arm: "
+    # the airframe's limits from the parameter values (name -> value)
+    limits_from_params: Callable[[Mapping[str, float]], VehicleLimits] | None = None
+
+    def param_defaults(self) -> dict[str, float]:
+        return {spec.name: spec.default for spec in self.params}
 
 
 def profile(firmware: Firmware | str, vehicle_type: VehicleType | str) -> FirmwareProfile:
@@ -406,9 +562,13 @@ def profile(firmware: Firmware | str, vehicle_type: VehicleType | str) -> Firmwa
 
 
 __all__ = [
+    "ArmCheck",
     "Behaviour",
     "FirmwareProfile",
     "FlightMode",
+    "MissionArmCheck",
+    "ParamPolicy",
+    "ParamSpec",
     "PlanPolicy",
     "Readiness",
     "Reporting",
@@ -417,5 +577,6 @@ __all__ = [
     "Stored",
     "StreamPolicy",
     "TransferPolicy",
+    "limits_from",
     "profile",
 ]

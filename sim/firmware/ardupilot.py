@@ -8,20 +8,34 @@ Sources, cited per row:
                  the upload state machine, truncate at MISSION_COUNT, replace/append per item.
   [SITL]         ArduCopter SITL 4.8.0-dev (../shared/ardupilot), observed on the wire with
                  raw pymavlink: the item sent with params (3.5, 30.25, 7.75, 45.5), x/y a
-                 position, z 12.3456, frame 6, and what a download gave back.
+                 position, z 12.3456, frame 6, and what a download gave back. Parameters:
+                 PARAM_REQUEST_LIST of ArduCopter (1363 parameters, copter.parm applied) and
+                 ArduPlane (1413, plane.parm applied) as start.sh boots them.
+  [GCS_Param]    libraries/GCS_MAVLink/GCS_Param.cpp: handle_param_request_read/_set,
+                 param_io_timer; libraries/AP_Param/AP_Param.cpp: set_float, save_sync.
+  [Arming]       ArduPlane/AP_Arming_Plane.cpp mission_checks; AC_Fence::pre_arm_check.
+  [docs]         ardupilot.org parameter lists (ranges; 4.8 renamed WPNAV_SPEED (cm/s) to
+                 WP_SPD (m/s) and the like: the ranges are the old ones in the new units).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from ..items import Firmware, MissionType, VehicleType
+from ..items import Firmware, MissionItem, MissionType, VehicleType
+from ..vehicle import VehicleLimits
 from . import (
     DROP,
     F32,
     Behaviour,
     FirmwareProfile,
     FlightMode,
+    MissionArmCheck,
+    ParamPolicy,
+    ParamSpec,
     PlanPolicy,
     Readiness,
     Reporting,
@@ -29,6 +43,7 @@ from . import (
     StorageRule,
     StreamPolicy,
     TransferPolicy,
+    limits_from,
 )
 
 M = mavlink
@@ -347,6 +362,168 @@ REPORTING = Reporting(
 )
 
 
+# ---------------------------------------------------------------------- parameters
+
+REAL32, INT8, INT16, INT32 = M.MAV_PARAM_TYPE_REAL32, M.MAV_PARAM_TYPE_INT8, M.MAV_PARAM_TYPE_INT16, M.MAV_PARAM_TYPE_INT32
+_S = "[SITL] value and type; [docs] range"
+_BOUNDS_32 = (-(2.0**31), 2.0**31 - 1)
+
+
+def _p(name: str, mav_type: int, default: float, unit: str, valid: tuple[float, float], source: str = _S) -> ParamSpec:
+    return ParamSpec(name, mav_type, float(default), unit, valid, source)
+
+
+# Both airframes: what a ground station reads before it plans (identity, fence, arming).
+_COMMON = (
+    # the link's system id; changing it takes a reboot on the real vehicle (and here, never)
+    _p("MAV_SYSID", INT16, 1, "", (1, 255), "[SITL] 4.8 name of SYSID_THISMAV"),
+    _p("FENCE_ENABLE", INT8, 0, "", (0, 1)),
+    _p("FENCE_ACTION", INT8, 1, "", (0, 8)),
+    _p("FENCE_ALT_MAX", REAL32, 100, "m", (10, 1000)),
+    _p("FENCE_MARGIN", REAL32, 2, "m", (1, 10)),
+    # a bitmask of the checks skipped (4.8 replaced ARMING_CHECK, a mask of checks done)
+    _p("ARMING_SKIPCHK", INT32, 0, "", _BOUNDS_32, "[SITL] 4.8 name"),
+    _p("ARMING_REQUIRE", INT8, 1, "", (0, 2)),
+)
+
+COPTER_PARAMS: tuple[ParamSpec, ...] = (
+    # ArduCopter 4.8 names (AC_WPNav, mode RTL/LAND): the WPNAV_* cm and cm/s parameters became
+    # WP_* in m and m/s; the old names are unknown to it ([SITL] no reply to WPNAV_SPEED)
+    _p("WP_SPD", REAL32, 10, "m/s", (0.2, 20)),
+    _p("WP_RADIUS_M", REAL32, 2, "m", (0.05, 10)),
+    _p("WP_ACC", REAL32, 2.5, "m/s/s", (0.5, 5)),
+    _p("WP_SPD_UP", REAL32, 2.5, "m/s", (0.1, 10)),
+    _p("WP_SPD_DN", REAL32, 1.5, "m/s", (0.1, 5)),
+    _p("RTL_ALT_M", REAL32, 15, "m", (0, 3000)),
+    _p("LAND_SPD_MS", REAL32, 0.5, "m/s", (0.3, 2)),
+    _p("RTL_LOIT_TIME", INT32, 5000, "ms", (0, 60000)),
+    _p("WP_YAW_BEHAVIOR", INT8, 2, "", (0, 3)),
+    *_COMMON,
+    _p("FENCE_TYPE", INT8, 7, "", (0, 15)),  # alt max, circle, polygon
+    _p("FENCE_RADIUS", REAL32, 150, "m", (30, 10000), "[SITL] copter.parm; [docs] range"),
+)
+
+PLANE_PARAMS: tuple[ParamSpec, ...] = (
+    _p("AIRSPEED_CRUISE", REAL32, 22, "m/s", (5, 100), "[SITL] plane.parm; [docs] range"),
+    _p("AIRSPEED_MIN", INT16, 10, "m/s", (5, 100), "[SITL] plane.parm; [docs] range"),
+    _p("AIRSPEED_MAX", INT16, 30, "m/s", (5, 100), "[SITL] plane.parm; [docs] range"),
+    _p("ROLL_LIMIT_DEG", REAL32, 65, "deg", (5, 85), "[SITL] plane.parm; [docs] 0-90, the simulator turns within 5-85"),
+    _p("NAVL1_PERIOD", REAL32, 15, "s", (1, 60), "[SITL] plane.parm; [docs] range"),
+    _p("NAVL1_DAMPING", REAL32, 0.75, "", (0.6, 1)),
+    _p("WP_RADIUS", INT16, 50, "m", (1, 32767), "[SITL] plane.parm; [docs] range"),
+    _p("WP_LOITER_RAD", INT16, 80, "m", (-32767, 32767), "[SITL] plane.parm; negative: counter-clockwise"),
+    _p("TKOFF_ALT", INT16, 50, "m", (0, 200)),
+    _p("TKOFF_DIST", INT16, 200, "m", (0, 500)),
+    _p("LAND_FLARE_ALT", REAL32, 3, "m", (0, 30)),
+    _p("LAND_FLARE_SEC", REAL32, 3, "s", (0, 10), "[SITL] plane.parm; [docs] range"),
+    _p("RTL_AUTOLAND", INT8, 0, "", (0, 4)),
+    # -1 (return at the present altitude) is not simulated
+    _p("RTL_ALTITUDE", REAL32, 100, "m", (0, 32767)),
+    _p("TECS_CLMB_MAX", REAL32, 5, "m/s", (0.1, 20)),
+    _p("TECS_SINK_MIN", REAL32, 2, "m/s", (0.1, 10)),
+    _p("TECS_SINK_MAX", REAL32, 5, "m/s", (0.1, 20)),
+    _p("TECS_LAND_SINK", REAL32, 0.25, "m/s", (0, 2)),
+    _p("TECS_VERT_ACC", REAL32, 7, "m/s/s", (1, 10)),
+    *_COMMON,
+    _p("FENCE_TYPE", INT8, 4, "", (0, 15)),  # polygon only
+    _p("FENCE_RADIUS", REAL32, 300, "m", (30, 10000)),
+)
+
+# [GCS_Param] [SITL]: an unknown name gets no reply to a read or a set; a by-name reply and the
+# set's echo carry param_index 65535 (the request's -1); the echo goes to every link; the
+# PARAM_SET's type is ignored (60.4 sent as REAL32 to the INT16 WP_RADIUS: 60); NaN is ignored.
+PARAM_POLICY = ParamPolicy(
+    bytewise=False,
+    capabilities=M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT,  # [SITL] AUTOPILOT_VERSION: no ENCODE_C_CAST bit
+    case_insensitive=True,  # [SITL] "wp_radius" is found; the reply says "wp_radius"
+    by_name_if_negative=False,  # [GCS_Param] index -1 only; [SITL] -2: no reply
+    echo_request_index=True,
+    echo_to_all=True,
+    set_type_must_match=False,
+    unknown_param_error=False,
+    hash_check=False,
+)
+
+# VehicleLimits field -> the parameter it comes from
+COPTER_LIMITS = {
+    "cruise_speed_m_s": "WP_SPD",
+    "accel_m_s2": "WP_ACC",
+    "climb_rate_m_s": "WP_SPD_UP",
+    "sink_rate_m_s": "WP_SPD_DN",
+    "land_speed_m_s": "LAND_SPD_MS",
+    "acceptance_radius_m": "WP_RADIUS_M",
+    "rtl_alt_m": "RTL_ALT_M",
+}
+PLANE_LIMITS = {
+    "cruise_speed_m_s": "AIRSPEED_CRUISE",
+    "min_speed_m_s": "AIRSPEED_MIN",
+    "max_speed_m_s": "AIRSPEED_MAX",
+    "bank_limit_deg": "ROLL_LIMIT_DEG",
+    "l1_period_s": "NAVL1_PERIOD",
+    "l1_damping": "NAVL1_DAMPING",
+    "acceptance_radius_m": "WP_RADIUS",
+    "takeoff_alt_m": "TKOFF_ALT",
+    "rtl_alt_m": "RTL_ALTITUDE",
+    "climb_rate_m_s": "TECS_CLMB_MAX",
+    "sink_rate_m_s": "TECS_SINK_MAX",
+    "flare_alt_m": "LAND_FLARE_ALT",
+    "flare_sec_s": "LAND_FLARE_SEC",
+    "flare_sink_m_s": "TECS_LAND_SINK",
+    "vert_accel_m_s2": "TECS_VERT_ACC",
+}
+
+
+def _copter_limits(params: Mapping[str, float]) -> VehicleLimits:
+    return limits_from(VehicleLimits.copter(), COPTER_LIMITS, COPTER_PARAMS, params)
+
+
+def _plane_limits(params: Mapping[str, float]) -> VehicleLimits:
+    limits = limits_from(VehicleLimits.plane(), PLANE_LIMITS, PLANE_PARAMS, params)
+    # the loiter's direction is the sign of WP_LOITER_RAD; the simulator orbits by its size
+    return replace(limits, loiter_radius_m=max(1.0, abs(params["WP_LOITER_RAD"])))
+
+
+# ---------------------------------------------------------------------- arming
+
+
+@dataclass(frozen=True)
+class FenceArmCheck:
+    """AC_Fence::pre_arm_check: FENCE_ENABLE 1 while none of the fences FENCE_TYPE selects is
+    present (altitude limits and the circle always are; the polygon needs uploaded fence items).
+    [SITL] FENCE_TYPE 4, no fence: "Arm: Fences enabled, but none selected"; 7: arms."""
+
+    text: str = "Fences enabled, but none selected"
+
+    def refusal(self, params: Mapping[str, float], plans: Mapping[MissionType, Sequence[MissionItem]]) -> str | None:
+        if params.get("FENCE_ENABLE", 0) < 1:
+            return None
+        kinds = int(params.get("FENCE_TYPE", 0))
+        alt_or_circle = kinds & (_FENCE_ALT_MAX | _FENCE_ALT_MIN) or (kinds & _FENCE_CIRCLE and params.get("FENCE_RADIUS", 0) > 0)
+        polygon = kinds & _FENCE_POLYGON and len(plans.get(MissionType.FENCE, ())) > 0
+        return None if alt_or_circle or polygon else self.text
+
+
+_FENCE_ALT_MAX, _FENCE_CIRCLE, _FENCE_POLYGON, _FENCE_ALT_MIN = 1, 2, 4, 8
+
+# [Arming] AP_Arming_Plane::mission_checks; [SITL] ArduPlane with a mission holding the command:
+# COMMAND_ACK FAILED, STATUSTEXT CRITICAL "Arm: DO_LAND_START set and RTL_AUTOLAND disabled"
+# ("... DO_RETURN_PATH_START set and RTL_AUTOLAND dis", cut to STATUSTEXT's 50 characters).
+PLANE_ARM_CHECKS = (
+    MissionArmCheck(
+        M.MAV_CMD_DO_LAND_START, "RTL_AUTOLAND", 0.0, "DO_LAND_START set and RTL_AUTOLAND disabled", "[Arming] [SITL]"
+    ),
+    MissionArmCheck(
+        M.MAV_CMD_DO_RETURN_PATH_START,
+        "RTL_AUTOLAND",
+        0.0,
+        "DO_RETURN_PATH_START set and RTL_AUTOLAND disabled",
+        "[Arming] [SITL]",
+    ),
+    FenceArmCheck(),
+)
+COPTER_ARM_CHECKS = (FenceArmCheck(),)  # [SITL] ArduCopter arms a mission with DO_LAND_START
+
+
 def profile(vehicle_type: VehicleType) -> FirmwareProfile:
     plane = vehicle_type is VehicleType.PLANE
     return FirmwareProfile(
@@ -375,4 +552,9 @@ def profile(vehicle_type: VehicleType) -> FirmwareProfile:
         unknown_mode_text="No such mode {mode}",  # [SITL]
         set_current_bad_result=M.MAV_RESULT_DENIED,  # [SITL] DO_SET_MISSION_CURRENT past the end
         first_seq=1,
+        params=PLANE_PARAMS if plane else COPTER_PARAMS,
+        param_policy=PARAM_POLICY,
+        sysid_param="MAV_SYSID",
+        arm_checks=PLANE_ARM_CHECKS if plane else COPTER_ARM_CHECKS,
+        limits_from_params=_plane_limits if plane else _copter_limits,
     )

@@ -90,8 +90,7 @@ def test_upload_download_all_three_types_and_clear(sim: Simulator, gcs: Station)
         # and no position, and fence and rally items with autocontinue 0 (SITL)
         plain = {M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_MISSION: 0}
         expected = [
-            dataclasses.replace(it, frame=plain.get(it.frame, it.frame), autocontinue=int(mission_type == 0))
-            for it in items
+            dataclasses.replace(it, frame=plain.get(it.frame, it.frame), autocontinue=int(mission_type == 0)) for it in items
         ]
         if mission_type is MissionType.MISSION:
             assert back[1:] == expected[1:] and back[0].x == round(HOME[0] * 1e7)
@@ -150,7 +149,10 @@ def test_arm_auto_fly_land(firmware: str, vehicle_type: str, listen: str) -> Non
         assert len(v.track) > 10
         end = v.track[-1]
         assert math.hypot((end.lat_deg - HOME[0]) * 111e3, (end.lon_deg - HOME[1]) * 91e3) < 150
-        assert max(p.alt_m for p in v.track) == pytest.approx(20.0, abs=3.0)
+        # the mission's 20 m, or the return altitude if higher: PX4's RTL_RETURN_ALT is 60 m
+        # (ArduCopter's RTL_ALT_M 15 m is below it)
+        top = 60.0 if firmware == "px4" else 20.0
+        assert max(p.alt_m for p in v.track) == pytest.approx(top, abs=3.0)
         current = gcs.recv("MISSION_CURRENT", cond=lambda m: m.mission_state == 5)
         assert current.seq == len(items) - 1
 
