@@ -97,6 +97,25 @@ def _probability(text: str) -> float:
     return p
 
 
+def _param(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    try:
+        return name.strip(), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number after {name.strip()}=, got {value!r}") from None
+
+
+def _params(pairs: list[tuple[str, float]] | None) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for name, value in pairs or ():
+        if name in out:
+            raise UsageError(f"--param {name} given twice")
+        out[name] = value
+    return out
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog=PROG,
@@ -154,6 +173,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="HZ",
         help="wall-clock cap on each telemetry stream (default %(default)s)",
     )
+    p.add_argument(
+        "--param",
+        type=_param,
+        action="append",
+        metavar="NAME=VALUE",
+        help="a parameter value over the firmware's default, e.g. WP_SPD=5 (ArduCopter) or "
+        "AIRSPEED_CRUISE=30 (ArduPlane); repeatable; PARAM_SET can change it at run time",
+    )
     faults = p.add_argument_group("link faults")
     faults.add_argument("--drop", type=_probability, default=0.0, metavar="P")
     faults.add_argument("--duplicate", type=_probability, default=0.0, metavar="P")
@@ -186,6 +213,7 @@ def config_from_args(args: argparse.Namespace) -> SimulatorConfig:
         allow_remote=args.allow_remote,
         ready_after_s=args.ready_after,
         telemetry_max_hz=args.telemetry_max_hz,
+        params=_params(args.param),
     )
 
 

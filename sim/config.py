@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from .faults import FaultProfile
+from .firmware import profile
 from .geo import LocalFrame
 from .items import Firmware, VehicleType
 from .link import Endpoint, parse_endpoint
+from .params import FrozenParams, checked_params
 from .signing import KEY_BYTES
 
 DEFAULT_HOME = (-35.363262, 149.165237, 584.0)  # lat deg, lon deg, alt m AMSL
@@ -53,6 +56,11 @@ class SimulatorConfig:
     # Telemetry streams are timed in simulated time; none goes out faster than this
     # (wall time), so a fast clock does not flood the link.
     telemetry_max_hz: float = 10.0
+    # Parameter values over the firmware's defaults, NAME -> value (e.g. {"WP_SPD": 5.0}),
+    # for every vehicle; names and ranges per firmware and airframe (sim/firmware). Stored
+    # as a FrozenParams (an immutable mapping); the vehicle boots with them, as SITL with
+    # a defaults file, and PARAM_SET can change them later.
+    params: Mapping[str, float] = FrozenParams()
     endpoint: Endpoint = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -107,6 +115,12 @@ class SimulatorConfig:
         if not 0.001 <= self.physics_step_s <= 0.1:
             raise ValueError(f"0.001 <= physics_step_s <= 0.1, got {self.physics_step_s}")
         self.faults  # noqa: B018 - validates the fault options
+        flavour = profile(self.firmware, self.vehicle_type)
+        if not isinstance(self.params, Mapping):
+            raise ValueError(f"params is a mapping NAME -> value, got {self.params!r}")
+        reserved = {flavour.sysid_param: "sysid"} if flavour.sysid_param else {}
+        who = f"{self.firmware.value} {self.vehicle_type.value}"
+        object.__setattr__(self, "params", checked_params(flavour.params, self.params, who, reserved))
 
     @property
     def faults(self) -> FaultProfile:

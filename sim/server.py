@@ -95,6 +95,7 @@ class SimulatorCore:
                     max_items=config.max_items,
                     ready_after_s=config.ready_after_s,
                     max_stream_rate_hz=config.telemetry_max_hz,
+                    params=config.params,
                 )
             )
         key = config.signing_key
