@@ -140,6 +140,8 @@ class ParamServer:
         self.values: dict[str, float] = {spec.name: spec.default for spec in self.specs}
         for name, value in (overrides or {}).items():
             self.values[name] = float(value)
+        # names whose value a set has changed (ArduPilot: saved to its eeprom)
+        self._saved: set[str] = set()
         self._on_change = on_change
 
     # ------------------------------------------------------------------ queries
@@ -168,8 +170,10 @@ class ParamServer:
             return None
         changed = kept != self.values[spec.name]
         self.values[spec.name] = kept
-        if changed and self._on_change is not None:
-            self._on_change(spec.name)
+        if changed:
+            self._saved.add(spec.name)
+            if self._on_change is not None:
+                self._on_change(spec.name)
         return kept
 
     # ------------------------------------------------------------------ protocol
@@ -188,10 +192,11 @@ class ParamServer:
             return self._set(msg, src)
         return []
 
-    def _value_message(self, spec: ParamSpec, index: int, name: str | None = None) -> Any:
+    def _value_message(self, spec: ParamSpec, index: int, name: str | None = None, mav_type: int | None = None) -> Any:
         value = encode(self.policy, spec, self.values[spec.name])
         shown = (name or spec.name).encode("ascii", "replace")[:16]
-        return M.MAVLink_param_value_message(shown, value, spec.mav_type, len(self.specs), index & _UINT16_MAX)
+        kind = spec.mav_type if mav_type is None else mav_type
+        return M.MAVLink_param_value_message(shown, value, kind, len(self.specs), index & _UINT16_MAX)
 
     def _list(self, src: Source) -> list[Outgoing]:
         out = []
@@ -229,12 +234,12 @@ class ParamServer:
         return [Outgoing(self._value_message(self.specs[index], index), src.peer)]
 
     def _unknown(self, src: Source, name: str, index: int) -> list[Outgoing]:
-        if not self.policy.unknown_param_error:
-            return []
-        error = M.MAVLink_param_error_message(
-            src.sysid, src.compid, name.encode("ascii", "replace")[:16], index, M.MAV_PARAM_ERROR_DOES_NOT_EXIST
-        )
-        return [Outgoing(error, src.peer)]
+        return self._error(src, name, index, M.MAV_PARAM_ERROR_DOES_NOT_EXIST) if self.policy.unknown_param_error else []
+
+    @staticmethod
+    def _error(src: Source, name: str, index: int, error: int) -> list[Outgoing]:
+        msg = M.MAVLink_param_error_message(src.sysid, src.compid, name.encode("ascii", "replace")[:16], index, error)
+        return [Outgoing(msg, src.peer)]
 
     def _set(self, msg: Any, src: Source) -> list[Outgoing]:
         asked = _name(msg.param_id)
@@ -244,10 +249,16 @@ class ParamServer:
         spec = self.specs[self._index[found]]
         if self.policy.set_type_must_match and msg.param_type != spec.mav_type:
             return []  # PX4: "param types mismatch", no reply
+        unsaved = found not in self._saved
         if self.set(found, decode(self.policy, spec, msg.param_value)) is None:
-            return []  # ArduPilot ignores NaN and infinities without a word
+            if self.policy.nonfinite_error:
+                return self._error(src, asked, -1, M.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE)
+            return []
         index = -1 if self.policy.echo_request_index else self._index[found]
-        echo = self._value_message(spec, index)
+        # ArduPilot: setting a never-saved value to its default saves nothing, and the echo
+        # then carries the type of the parameter's group
+        quirk = unsaved and found not in self._saved and self.values[found] == spec.default
+        echo = self._value_message(spec, index, mav_type=spec.unsaved_echo_type if quirk else None)
         return [Outgoing(echo, None if self.policy.echo_to_all else src.peer)]
 
 

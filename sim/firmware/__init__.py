@@ -404,6 +404,9 @@ class ParamSpec:
     unit: str = ""
     valid: tuple[float, float] | None = None
     source: str = ""
+    # ArduPilot: a PARAM_SET to the default of a value never saved is echoed with this type
+    # (AP_Param::save_sync sends the type of the parameter's group: REAL32 on the wire)
+    unsaved_echo_type: int | None = None
 
     @property
     def integer(self) -> bool:
@@ -430,15 +433,17 @@ class ParamPolicy:
     echo_to_all: bool
     # PARAM_SET is ignored unless its param_type is the parameter's (PX4)
     set_type_must_match: bool
-    # an unknown name or index: PARAM_ERROR DOES_NOT_EXIST (PX4), else no reply at all
+    # an unknown name or index: PARAM_ERROR DOES_NOT_EXIST, else no reply at all
     unknown_param_error: bool
     # PARAM_REQUEST_LIST starts with the _HASH_CHECK value (PX4)
     hash_check: bool
+    # a NaN or infinite PARAM_SET: PARAM_ERROR VALUE_OUT_OF_RANGE (ArduPilot 4.8), else ignored
+    nonfinite_error: bool = False
 
     def stored(self, spec: ParamSpec, value: float) -> float | None:
         """What the firmware keeps when told ``value`` (decoded); None: the set is ignored."""
         if not math.isfinite(value):
-            return None  # ArduPilot's set_float ignores NaN and infinities; PX4's int bits are finite
+            return None  # ArduPilot refuses NaN and infinities (set_float ignores them)
         if not spec.integer:
             return to_float32(value)
         if self.bytewise:
@@ -477,7 +482,7 @@ def limits_from(
 
 
 # a firmware without a parameter table: nothing to encode, nothing announced
-_NO_POLICY = ParamPolicy(False, 0, False, False, True, False, False, False, False)
+_NO_POLICY = ParamPolicy(False, 0, False, False, True, False, False, True, False)
 
 
 class ArmCheck(Protocol):

@@ -369,21 +369,23 @@ _S = "[SITL] value and type; [docs] range"
 _BOUNDS_32 = (-(2.0**31), 2.0**31 - 1)
 
 
-def _p(name: str, mav_type: int, default: float, unit: str, valid: tuple[float, float], source: str = _S) -> ParamSpec:
-    return ParamSpec(name, mav_type, float(default), unit, valid, source)
+def _p(
+    name: str, mav_type: int, default: float, unit: str, valid: tuple[float, float], source: str = _S, grouped: bool = False
+) -> ParamSpec:
+    # grouped: [SITL] set to its default before it was ever saved, the echo says REAL32
+    return ParamSpec(name, mav_type, float(default), unit, valid, source, REAL32 if grouped else None)
 
 
 # Both airframes: what a ground station reads before it plans (identity, fence, arming).
 _COMMON = (
     # the link's system id; changing it takes a reboot on the real vehicle (and here, never)
-    _p("MAV_SYSID", INT16, 1, "", (1, 255), "[SITL] 4.8 name of SYSID_THISMAV"),
-    _p("FENCE_ENABLE", INT8, 0, "", (0, 1)),
-    _p("FENCE_ACTION", INT8, 1, "", (0, 8)),
+    _p("MAV_SYSID", INT16, 1, "", (1, 255), "[SITL] 4.8 name of SYSID_THISMAV", grouped=True),
+    _p("FENCE_ENABLE", INT8, 0, "", (0, 1), grouped=True),
+    _p("FENCE_ACTION", INT8, 1, "", (0, 8), grouped=True),
     _p("FENCE_ALT_MAX", REAL32, 100, "m", (10, 1000)),
     _p("FENCE_MARGIN", REAL32, 2, "m", (1, 10)),
     # a bitmask of the checks skipped (4.8 replaced ARMING_CHECK, a mask of checks done)
     _p("ARMING_SKIPCHK", INT32, 0, "", _BOUNDS_32, "[SITL] 4.8 name"),
-    _p("ARMING_REQUIRE", INT8, 1, "", (0, 2)),
 )
 
 COPTER_PARAMS: tuple[ParamSpec, ...] = (
@@ -399,7 +401,7 @@ COPTER_PARAMS: tuple[ParamSpec, ...] = (
     _p("RTL_LOIT_TIME", INT32, 5000, "ms", (0, 60000)),
     _p("WP_YAW_BEHAVIOR", INT8, 2, "", (0, 3)),
     *_COMMON,
-    _p("FENCE_TYPE", INT8, 7, "", (0, 15)),  # alt max, circle, polygon
+    _p("FENCE_TYPE", INT8, 7, "", (0, 15), grouped=True),  # alt max, circle, polygon
     _p("FENCE_RADIUS", REAL32, 150, "m", (30, 10000), "[SITL] copter.parm; [docs] range"),
 )
 
@@ -412,8 +414,8 @@ PLANE_PARAMS: tuple[ParamSpec, ...] = (
     _p("NAVL1_DAMPING", REAL32, 0.75, "", (0.6, 1)),
     _p("WP_RADIUS", INT16, 50, "m", (1, 32767), "[SITL] plane.parm; [docs] range"),
     _p("WP_LOITER_RAD", INT16, 80, "m", (-32767, 32767), "[SITL] plane.parm; negative: counter-clockwise"),
-    _p("TKOFF_ALT", INT16, 50, "m", (0, 200)),
-    _p("TKOFF_DIST", INT16, 200, "m", (0, 500)),
+    _p("TKOFF_ALT", INT16, 50, "m", (0, 200), grouped=True),
+    _p("TKOFF_DIST", INT16, 200, "m", (0, 500), grouped=True),
     _p("LAND_FLARE_ALT", REAL32, 3, "m", (0, 30)),
     _p("LAND_FLARE_SEC", REAL32, 3, "s", (0, 10), "[SITL] plane.parm; [docs] range"),
     _p("RTL_AUTOLAND", INT8, 0, "", (0, 4)),
@@ -425,13 +427,17 @@ PLANE_PARAMS: tuple[ParamSpec, ...] = (
     _p("TECS_LAND_SINK", REAL32, 0.25, "m/s", (0, 2)),
     _p("TECS_VERT_ACC", REAL32, 7, "m/s/s", (1, 10)),
     *_COMMON,
+    # ArduCopter answers a read of it but lists it not (hidden): a plane row only
+    _p("ARMING_REQUIRE", INT8, 1, "", (0, 2), grouped=True),
     _p("FENCE_TYPE", INT8, 4, "", (0, 15)),  # polygon only
     _p("FENCE_RADIUS", REAL32, 300, "m", (30, 10000)),
 )
 
-# [GCS_Param] [SITL]: an unknown name gets no reply to a read or a set; a by-name reply and the
-# set's echo carry param_index 65535 (the request's -1); the echo goes to every link; the
-# PARAM_SET's type is ignored (60.4 sent as REAL32 to the INT16 WP_RADIUS: 60); NaN is ignored.
+# [GCS_Param] [SITL]: an unknown name or index gets PARAM_ERROR DOES_NOT_EXIST (4.8; the older
+# GCS_Param.cpp said nothing), the name as asked and index -1, or no name and the index asked;
+# a NaN set PARAM_ERROR VALUE_OUT_OF_RANGE; a by-name reply and the set's echo carry
+# param_index 65535 (the request's -1); the echo goes to every link; the PARAM_SET's type is
+# ignored (60.4 sent as REAL32 to the INT16 WP_RADIUS: 60).
 PARAM_POLICY = ParamPolicy(
     bytewise=False,
     capabilities=M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT,  # [SITL] AUTOPILOT_VERSION: no ENCODE_C_CAST bit
@@ -440,8 +446,9 @@ PARAM_POLICY = ParamPolicy(
     echo_request_index=True,
     echo_to_all=True,
     set_type_must_match=False,
-    unknown_param_error=False,
+    unknown_param_error=True,
     hash_check=False,
+    nonfinite_error=True,
 )
 
 # VehicleLimits field -> the parameter it comes from

@@ -92,16 +92,23 @@ def test_ardupilot_read_by_name_and_by_index() -> None:
     assert by_index.param_index == 3 and by_index.param_id == ap.profile.params[3].name
     # the index wins over a name given with it; -1 only means "by name"
     assert of_type(read(ap, "WP_SPD", 0), "PARAM_VALUE")[0].param_id == ap.profile.params[0].name
-    assert read(ap, "", count) == [] and read(ap, "WP_SPD", -2) == []
+    # past the end, or -2 (by index even with a name): PARAM_ERROR with the index asked
+    for out, index in ((read(ap, "", count), count), (read(ap, "WP_SPD", -2), -2)):
+        (error,) = of_type(out, "PARAM_ERROR")
+        assert (error.param_id, error.param_index, error.error) == ("", index, M.MAV_PARAM_ERROR_DOES_NOT_EXIST)
     # ArduPilot finds a name whatever its case and answers with the name as asked
     assert of_type(read(ap, "wp_spd"), "PARAM_VALUE")[0].param_id == "wp_spd"
     assert of_type(read(ap, "MAV_SYSID"), "PARAM_VALUE")[0].param_type == M.MAV_PARAM_TYPE_INT16
 
 
-def test_ardupilot_unknown_names_get_no_answer() -> None:
+def test_ardupilot_unknown_names_get_param_error() -> None:
+    """SITL 4.8: PARAM_ERROR DOES_NOT_EXIST to the asker, the name as asked, index -1."""
     ap = autopilot()
-    assert read(ap, "WPNAV_SPEED") == []  # 4.8 renamed it WP_SPD
-    assert param_set(ap, "NO_SUCH_PARAM", 5.0) == []
+    for out, name in ((read(ap, "WPNAV_SPEED"), "WPNAV_SPEED"), (param_set(ap, "NO_SUCH_PARAM", 5.0), "NO_SUCH_PARAM")):
+        (error,) = of_type(out, "PARAM_ERROR")  # WPNAV_SPEED: 4.8 renamed it WP_SPD
+        assert (error.param_id, error.param_index, error.error) == (name, -1, M.MAV_PARAM_ERROR_DOES_NOT_EXIST)
+        assert (error.target_system, error.target_component) == (GCS.sysid, GCS.compid)
+        assert [o.to for o in out] == [GCS.peer]
 
 
 def test_ardupilot_list_streams_every_parameter() -> None:
@@ -124,12 +131,23 @@ def test_ardupilot_set_stores_as_the_firmware_and_echoes_to_every_link() -> None
         65535,
     )
     assert ap.params["ROLL_LIMIT_DEG"] == 45.0
-    # what SITL kept: INT8 300 -> 127, -2.6 -> -2, 1.995 sent as REAL32 -> 2; NaN ignored
+    # what SITL kept: INT8 300 -> 127, -2.6 -> -2, 1.995 sent as REAL32 -> 2; NaN refused
     for sent, kept in ((300.0, 127.0), (-2.6, -2.0), (1.995, 2.0)):
         assert of_type(param_set(ap, "RTL_AUTOLAND", sent), "PARAM_VALUE")[0].param_value == kept
-    assert param_set(ap, "RTL_AUTOLAND", math.nan) == [] and ap.params["RTL_AUTOLAND"] == 2.0
+    (error,) = of_type(param_set(ap, "RTL_AUTOLAND", math.nan), "PARAM_ERROR")
+    assert error.error == M.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE and ap.params["RTL_AUTOLAND"] == 2.0
     assert of_type(param_set(ap, "WP_RADIUS", 40000.0, M.MAV_PARAM_TYPE_INT16), "PARAM_VALUE")[0].param_value == 32767.0
     assert of_type(read(ap, "WP_RADIUS"), "PARAM_VALUE")[0].param_value == 32767.0
+
+
+def test_ardupilot_echoes_a_never_saved_grouped_default_as_real32() -> None:
+    """SITL: MAV_SYSID (INT16) set to its default 1 before it was ever saved: echo type REAL32;
+    once a set has changed it, the echo has its own type."""
+    ap = autopilot("ardupilot", "plane")
+    assert of_type(param_set(ap, "MAV_SYSID", 1.0), "PARAM_VALUE")[0].param_type == M.MAV_PARAM_TYPE_REAL32
+    assert of_type(param_set(ap, "WP_RADIUS", 50.0), "PARAM_VALUE")[0].param_type == M.MAV_PARAM_TYPE_INT16  # not grouped
+    assert of_type(param_set(ap, "TKOFF_ALT", 60.0), "PARAM_VALUE")[0].param_type == M.MAV_PARAM_TYPE_INT16
+    assert of_type(param_set(ap, "TKOFF_ALT", 50.0), "PARAM_VALUE")[0].param_type == M.MAV_PARAM_TYPE_INT16  # saved now
 
 
 def test_the_sysid_parameter_is_the_vehicles_sysid() -> None:
