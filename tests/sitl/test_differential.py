@@ -22,7 +22,7 @@ import importlib.util
 import math
 import sys
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -34,17 +34,18 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from sim import Simulator, SimulatorConfig
 
 
-def _start_sitl() -> Callable[..., Any]:
-    """conftest's start_sitl (the test folders are not packages, so load it by path)."""
+def _conftest() -> Any:
+    """conftest, for start_sitl and its paths (the test folders are not packages, so load it by path)."""
     spec = importlib.util.spec_from_file_location("sitl_conftest_for_differential", Path(__file__).with_name("conftest.py"))
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module
     spec.loader.exec_module(module)
-    return module.start_sitl
+    return module
 
 
-start_sitl = _start_sitl()
+_CONFTEST = _conftest()
+start_sitl = _CONFTEST.start_sitl
 
 M = mavlink
 SPEEDUP = 10.0
@@ -289,13 +290,21 @@ class Vehicles:
         return [("sitl", self.sitl), ("sim", self.sim)]
 
 
-@pytest.fixture(scope="module")
-def vehicles(tmp_path_factory):
-    instance = start_sitl(tmp_path_factory.mktemp("diff"), speedup=SPEEDUP)
+def _pair(folder: Path, vehicle_type: str = "copter") -> Iterator[Vehicles]:
+    """A SITL and a simulator of one airframe at the same home, a ground station on each."""
+    with pytest.MonkeyPatch.context() as env:
+        env.setenv("VEHICLE", vehicle_type)  # start.sh's choice of binary and defaults
+        instance = start_sitl(folder, speedup=SPEEDUP)
     # ready after 23 s of vehicle time, as SITL was at SPEEDUP=1
-    simulator = Simulator(
-        SimulatorConfig(listen="tcpin:127.0.0.1:0", speedup=SPEEDUP, home=HOME, telemetry_max_hz=100.0, ready_after_s=23.0)
-    ).start()
+    config = SimulatorConfig(
+        listen="tcpin:127.0.0.1:0",
+        vehicle_type=vehicle_type,
+        speedup=SPEEDUP,
+        home=HOME,
+        telemetry_max_hz=100.0,
+        ready_after_s=23.0,
+    )
+    simulator = Simulator(config).start()
     try:
         sitl = Peer(instance.url)
         sim = Peer(simulator.connect_url)
@@ -305,6 +314,11 @@ def vehicles(tmp_path_factory):
     finally:
         simulator.stop()
         instance.stop()
+
+
+@pytest.fixture(scope="module")
+def vehicles(tmp_path_factory):
+    yield from _pair(tmp_path_factory.mktemp("diff"))
 
 
 def run_both(vehicles: Vehicles, script: Callable[[Peer], Any]) -> dict[str, Any]:
@@ -728,3 +742,199 @@ KNOWN: dict[str, Callable[[list[Any]], list[Any]]] = {"spool-up": _without_spool
 def _changes(events: list[Any]) -> list[Any]:
     """Consecutive repeats dropped: the sequence of what a report said."""
     return [e for i, e in enumerate(events) if i == 0 or events[i - 1] != e]
+
+
+# ---------------------------------------------------------------------- parameters
+
+from sim.firmware.ardupilot import COPTER_PARAMS, PLANE_PARAMS  # noqa: E402
+
+ARDUPLANE = _CONFTEST.ARDUPILOT_DIR / "arduplane"
+# SITL's own chatter: STAT_RUNTIME every few seconds, the barometers' ground pressure while
+# it calibrates; never part of an exchange.
+PARAM_CHATTER = ("STAT_", "BARO")
+
+
+@pytest.fixture(scope="module")
+def planes(tmp_path_factory):
+    """ArduPlane SITL (its plane.parm) and the simulator's ArduPlane."""
+    if not ARDUPLANE.exists():
+        pytest.skip(f"ArduPlane SITL not found: {ARDUPLANE} does not exist")
+    yield from _pair(tmp_path_factory.mktemp("diffplane"), "plane")
+
+
+def param_exchange(peer: Peer, msg: Any, names: Iterable[str] = (), window_s: float = 0.5, until: int = 1) -> list[Any]:
+    """Send one parameter message; the PARAM_VALUEs (of ``names``, or any but SITL's chatter) and
+    PARAM_ERRORs that come back, ending ``until`` replies in or after the window."""
+    wanted = set(names)
+    peer.drain()
+    peer.send(msg)
+    out: list[Any] = []
+    end = time.monotonic() + window_s
+    while time.monotonic() < end and len(out) < until:
+        got = peer.conn.recv_match(type=["PARAM_VALUE", "PARAM_ERROR"], blocking=True, timeout=0.02)
+        if got is None:
+            continue
+        if got.get_type() == "PARAM_VALUE":
+            if wanted and got.param_id not in wanted:
+                continue
+            if not wanted and got.param_id.startswith(PARAM_CHATTER):
+                continue
+        out.append(got)
+    return out
+
+
+def value_fields(msg: Any) -> tuple[Any, ...]:
+    """What a PARAM_VALUE says, the count aside (SITL holds some 1400 parameters, the simulator
+    its table's); or a PARAM_ERROR."""
+    if msg.get_type() == "PARAM_ERROR":
+        return msg.get_type(), msg.param_id, msg.param_index, msg.error, msg.target_system, msg.target_component
+    return msg.get_type(), msg.param_id, round(msg.param_value, 5), msg.param_type, msg.param_index
+
+
+def read_msg(name: str = "", index: int = -1) -> Any:
+    return M.MAVLink_param_request_read_message(1, 1, name.encode(), index)
+
+
+def set_msg(name: str, value: float, mav_type: int) -> Any:
+    return M.MAVLink_param_set_message(1, 1, name.encode(), value, mav_type)
+
+
+@pytest.mark.parametrize("which, table", [("vehicles", COPTER_PARAMS), ("planes", PLANE_PARAMS)])
+def test_parameters_read_by_name_are_the_same(request, which, table):
+    """Every parameter of the simulator's table, read by name: name, value, type, param_index 65535."""
+    vehicles = request.getfixturevalue(which)
+
+    def script(peer: Peer) -> Any:
+        out = {}
+        for spec in table:
+            replies = param_exchange(peer, read_msg(spec.name), [spec.name], window_s=2.0)
+            out[spec.name] = [value_fields(m) for m in replies]
+        return out
+
+    results = run_both(vehicles, script)
+    diffs = {k: (results["sitl"][k], results["sim"][k]) for k in results["sitl"] if results["sitl"][k] != results["sim"][k]}
+    assert not diffs, f"read by name (sitl, sim): {diffs}"
+
+
+@pytest.mark.parametrize("which", ["vehicles", "planes"])
+def test_parameter_list_index_and_unknown_names_behave_alike(request, which):
+    """The list: param_count PARAM_VALUEs, indexes 0..count-1 once each, the table's defaults
+    among them; a read by index answers with that index and the listed name; an unknown
+    name, an index past the end and -2 get PARAM_ERROR DOES_NOT_EXIST; the old WPNAV_SPEED is
+    unknown to 4.8."""
+    vehicles = request.getfixturevalue(which)
+    table = {s.name: s for s in (COPTER_PARAMS if which == "vehicles" else PLANE_PARAMS)}
+
+    def script(peer: Peer) -> Any:
+        peer.drain()
+        peer.send(M.MAVLink_param_request_list_message(1, 1))
+        listed: dict[int, Any] = {}
+        count = None
+        end = time.monotonic() + 30.0
+        while time.monotonic() < end and (count is None or len(listed) < count):
+            msg = peer.conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.05)
+            if msg is None or msg.param_index == 65535:  # a by-name echo, not the list
+                continue
+            count = msg.param_count
+            assert msg.param_index not in listed or listed[msg.param_index].param_id == msg.param_id
+            listed[msg.param_index] = msg
+        out = [sorted(listed) == list(range(count or 0)), {m.param_count for m in listed.values()} == {count}]
+        by_name = {m.param_id: m for m in listed.values()}
+        out.append({n: (round(by_name[n].param_value, 5), by_name[n].param_type) for n in table if n in by_name})
+        for index in (0, (count or 1) - 1):
+            (reply,) = param_exchange(peer, read_msg("", index), window_s=2.0)
+            out.append((reply.param_index == index, reply.param_id == listed[index].param_id, reply.param_count == count))
+        for msg in (read_msg("NO_SUCH_PARAM"), read_msg("WPNAV_SPEED"), read_msg("", -2)):
+            out.append([value_fields(m) for m in param_exchange(peer, msg, window_s=2.0)])
+        past_end = param_exchange(peer, read_msg("", count or 0), window_s=2.0)
+        out.append([(m.get_type(), m.param_id, m.param_index == count, m.error) for m in past_end])
+        out.append([value_fields(m) for m in param_exchange(peer, set_msg("NO_SUCH_PARAM", 5.0, 9), window_s=2.0)])
+        return out
+
+    results = run_both(vehicles, script)
+    expected = {n: (round(s.default, 5), s.mav_type) for n, s in table.items()}
+    assert results["sitl"][2] == expected, "the simulator's table is not what SITL lists"
+    assert_same(results, "parameter list, read by index, unknown names")
+
+
+@pytest.mark.parametrize(
+    "which, name, mav_type, values",
+    [
+        ("vehicles", "WP_SPD", M.MAV_PARAM_TYPE_REAL32, (7.5, 10.0)),
+        ("vehicles", "WP_YAW_BEHAVIOR", M.MAV_PARAM_TYPE_INT8, (300.0, -2.6, 1.995, math.nan, 2.0)),
+        ("planes", "ROLL_LIMIT_DEG", M.MAV_PARAM_TYPE_REAL32, (500.0, 65.0)),
+        ("planes", "WP_RADIUS", M.MAV_PARAM_TYPE_INT16, (40000.0, 50.0)),
+        ("planes", "WP_RADIUS", M.MAV_PARAM_TYPE_REAL32, (60.4, 50.0)),  # the type sent is ignored
+    ],
+)
+def test_param_set_is_stored_and_echoed_alike(request, which, name, mav_type, values):
+    """Each PARAM_SET: the echo (value as stored, type, index 65535; NaN: PARAM_ERROR
+    VALUE_OUT_OF_RANGE), then a read back; the last value puts the default back."""
+    vehicles = request.getfixturevalue(which)
+
+    def script(peer: Peer) -> Any:
+        out = []
+        for value in values:
+            echo = param_exchange(peer, set_msg(name, value, mav_type), [name], window_s=2.0)
+            back = param_exchange(peer, read_msg(name), [name], window_s=2.0)
+            out.append(([value_fields(m) for m in echo], [value_fields(m) for m in back]))
+        return out
+
+    assert_same(run_both(vehicles, script), f"PARAM_SET {name}")
+
+
+# ---------------------------------------------------------------------- arming checks a mission trips
+
+
+def _arm_attempt(peer: Peer) -> tuple[int | None, list[tuple[int, str]]]:
+    """One arm command: its COMMAND_ACK result and the "Arm: ..." texts with it."""
+    got = peer.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, window_s=0.3)
+    acks = [m.result for m in got if m.get_type() == "COMMAND_ACK"]
+    texts = [(m.severity, m.text) for m in got if m.get_type() == "STATUSTEXT" and m.text.startswith("Arm: ")]
+    return (acks[0] if acks else None), texts
+
+
+def _set_and_wait(peer: Peer, name: str, value: float, mav_type: int) -> None:
+    assert param_exchange(peer, set_msg(name, value, mav_type), [name], window_s=2.0), f"no echo for {name}"
+
+
+def test_arduplane_refuses_a_mission_with_do_land_start_while_rtl_autoland_is_0(planes):
+    """ArduPlane 4.6+: FAILED and CRITICAL "Arm: DO_LAND_START set and RTL_AUTOLAND disabled" on
+    every attempt; RTL_AUTOLAND 2 arms it. An enabled polygon fence without a polygon: "Arm:
+    Fences enabled, but none selected"."""
+    land_start = "Arm: DO_LAND_START set and RTL_AUTOLAND disabled"
+
+    def script(peer: Peer) -> Any:
+        items = [
+            home_item(),
+            item(1, M.MAV_CMD_NAV_TAKEOFF, params=(15, 0, 0, 0), z=50.0),
+            waypoint(2, 30),
+            item(3, M.MAV_CMD_DO_LAND_START, M.MAV_FRAME_GLOBAL, (0, 0, 0, 0), 0, 0, 0.0),
+            item(4, M.MAV_CMD_NAV_LAND, params=(0, 0, 0, 0), z=0.0),
+        ]
+        assert peer.upload(items).type == M.MAV_MISSION_ACCEPTED
+        out = []
+        # until the EKF and the sensors have settled the refusals name them too (one text per
+        # failed check); then the mission check is what is left
+        for _ in range(120):
+            result, texts = _arm_attempt(peer)
+            if texts == [(M.MAV_SEVERITY_CRITICAL, land_start)]:
+                break
+            time.sleep(0.2)
+        out.append((result, texts))
+        out.append(_arm_attempt(peer))  # again
+        _set_and_wait(peer, "RTL_AUTOLAND", 2, M.MAV_PARAM_TYPE_INT8)
+        out.append(_arm_attempt(peer)[0])
+        peer.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196)
+        _set_and_wait(peer, "RTL_AUTOLAND", 0, M.MAV_PARAM_TYPE_INT8)
+        _set_and_wait(peer, "FENCE_ENABLE", 1, M.MAV_PARAM_TYPE_INT8)
+        assert peer.upload(items[:3]).type == M.MAV_MISSION_ACCEPTED
+        out.append(_arm_attempt(peer))
+        _set_and_wait(peer, "FENCE_ENABLE", 0, M.MAV_PARAM_TYPE_INT8)
+        out.append(_arm_attempt(peer)[0])
+        peer.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196)
+        return out
+
+    results = run_both(planes, script)
+    assert results["sitl"][0] == (M.MAV_RESULT_FAILED, [(M.MAV_SEVERITY_CRITICAL, land_start)])
+    assert_same(results, "arming with DO_LAND_START, and with an enabled fence")
