@@ -350,6 +350,12 @@ class VehicleHandle:
             return list(self._ap().track)
 
     @property
+    def params(self) -> dict[str, float]:
+        """The parameter values as the vehicle holds them now (NAME -> value)."""
+        with self._sim._lock:
+            return dict(self._ap().params.values)
+
+    @property
     def fence_breaches(self) -> list[FenceBreach]:
         with self._sim._lock:
             return list(self._ap().fence_breaches)

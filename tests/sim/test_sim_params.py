@@ -9,9 +9,9 @@ from typing import Any
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
-from sim_helpers import GCS, HOME, count_msg, item, of_type, to_msg
+from sim_helpers import GCS, HOME, Station, count_msg, item, of_type, to_msg
 
-from sim import SimulatorConfig
+from sim import Simulator, SimulatorConfig
 from sim.__main__ import build_parser, config_from_args
 from sim.autopilot import Autopilot, AutopilotConfig
 from sim.firmware import profile
@@ -370,3 +370,21 @@ def test_an_enabled_fence_needs_a_fence_it_selects(vehicle_type: str) -> None:
     assert of_type(out, "STATUSTEXT")[0].text == "Arm: Fences enabled, but none selected"
     param_set(ap, "FENCE_TYPE", 7.0)  # altitude and circle need no upload (ArduCopter's default)
     assert arm(ap)[0] == M.MAV_RESULT_ACCEPTED
+
+
+# ---------------------------------------------------------------------- over the link
+
+
+def test_params_over_a_socket_and_the_vehicle_handle() -> None:
+    """--param's values answer a read on the wire; a PARAM_SET's echo reaches the station,
+    and the vehicle handle shows the value."""
+    cfg = SimulatorConfig(listen="udpin:127.0.0.1:0", vehicle_type="plane", params={"AIRSPEED_CRUISE": 25.0}, speedup=20)
+    with Simulator(cfg) as s, Station(s.connect_url) as gcs:
+        gcs.hello()
+        gcs.send(M.MAVLink_param_request_read_message(1, 1, b"AIRSPEED_CRUISE", -1))
+        assert gcs.recv("PARAM_VALUE", cond=lambda m: m.param_id == "AIRSPEED_CRUISE").param_value == 25.0
+        gcs.send(M.MAVLink_param_set_message(1, 1, b"RTL_AUTOLAND", 2.0, M.MAV_PARAM_TYPE_INT8))
+        echo = gcs.recv("PARAM_VALUE", cond=lambda m: m.param_id == "RTL_AUTOLAND")
+        assert (echo.param_value, echo.param_type, echo.param_index) == (2.0, M.MAV_PARAM_TYPE_INT8, 65535)
+        assert s.vehicle().params["RTL_AUTOLAND"] == 2.0
+        assert s.vehicle().params["AIRSPEED_CRUISE"] == 25.0
