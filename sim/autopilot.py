@@ -207,6 +207,7 @@ class Autopilot:
         self._inside: dict[int, bool] = {}
         self._next_track_s = 0.0
         self._next_fence_s = 0.0
+        self._next_prearm_s = 0.0
         # Every message the vehicle can build can be streamed; the firmware says which run by default.
         defaults = self.profile.streams.defaults_s
         self._streams = {mid: _Stream(defaults.get(mid, 0.0)) for mid in _STREAMABLE}
@@ -338,14 +339,22 @@ class Autopilot:
             v.sink_rate_m_s = limits.sink_rate_m_s
         log.info("sysid %d: %s changed; limits now %s", self.sysid, name, limits)
 
-    def arm_refusal(self) -> str | None:
+    def arm_refusal(self, prefix: str | None = None) -> str | None:
         """Why a check the mission, the fence or a parameter can trip refuses arming, or None."""
         plans = {t: self.missions.stored(t) for t in MissionType}
         for check in self.profile.arm_checks:
             why = check.refusal(self.params.values, plans)
             if why is not None:
-                return self.profile.arm_refused_prefix + why
+                return (self.profile.arm_refused_prefix if prefix is None else prefix) + why
         return None
+
+    def _prearm_report(self) -> list[Outgoing]:
+        """ArduPilot tells a disarmed vehicle's failing pre-arm check every 30 s, unasked
+        (AP_Arming::update; [SITL] "PreArm: DO_LAND_START set and RTL_AUTOLAND disable")."""
+        why = self.arm_refusal(self.profile.prearm_prefix)
+        if why is None:
+            return []
+        return [Outgoing(statustext(self.profile.readiness.refused_severity, why))]
 
     def _take_pending(self) -> list[Outgoing]:
         out, self._pending = self._pending, []
@@ -392,6 +401,10 @@ class Autopilot:
                 out += self._landed()
         if self.armed and self.time_s >= self._next_track_s:
             self._record_track()
+        period = self.profile.prearm_report_s
+        if period is not None and not self.armed and self.has_position and self.time_s >= self._next_prearm_s:
+            self._next_prearm_s = self.time_s + period
+            out += self._prearm_report()
         if self._zones and self.armed and self.time_s >= self._next_fence_s:
             self._next_fence_s = self.time_s + self.config.fence_check_interval_s
             out += self._check_fence()

@@ -23,6 +23,7 @@ is valid.
 from __future__ import annotations
 
 import math
+import numbers
 import struct
 import zlib
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -82,7 +83,7 @@ def checked_params(
             raise ValueError(f"params: {name!r} is not a parameter the {flavour} simulator knows; known: {known}")
         if name in reserved:
             raise ValueError(f"params: {name} is set by {reserved[name]}, not as a parameter")
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
             raise ValueError(f"params: {name} is a number, got {value!r}")
         number = float(value)
         low, high = spec.valid or (-math.inf, math.inf)

@@ -549,6 +549,9 @@ class FirmwareProfile:
     # refusal is arm_refused_prefix + the check's text, with readiness' result and severity
     arm_checks: tuple[ArmCheck, ...] = ()
     arm_refused_prefix: str = "Arm: "
+    # a failing check told unasked while disarmed, this often (simulated s; None: never)
+    prearm_report_s: float | None = None
+    prearm_prefix: str = "PreArm: "
     # the airframe's limits from the parameter values (name -> value)
     limits_from_params: Callable[[Mapping[str, float]], VehicleLimits] | None = None
 

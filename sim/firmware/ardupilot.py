@@ -563,5 +563,6 @@ def profile(vehicle_type: VehicleType) -> FirmwareProfile:
         param_policy=PARAM_POLICY,
         sysid_param="MAV_SYSID",
         arm_checks=PLANE_ARM_CHECKS if plane else COPTER_ARM_CHECKS,
+        prearm_report_s=30.0,  # [Arming] AP_Arming::update, PREARM_DISPLAY_PERIOD
         limits_from_params=_plane_limits if plane else _copter_limits,
     )

@@ -388,3 +388,14 @@ def test_params_over_a_socket_and_the_vehicle_handle() -> None:
         assert (echo.param_value, echo.param_type, echo.param_index) == (2.0, M.MAV_PARAM_TYPE_INT8, 65535)
         assert s.vehicle().params["RTL_AUTOLAND"] == 2.0
         assert s.vehicle().params["AIRSPEED_CRUISE"] == 25.0
+
+
+def test_a_failing_check_is_told_every_30_s_while_disarmed() -> None:
+    ap = autopilot("ardupilot", "plane")
+    upload(ap, _with_land_start())
+    texts = []
+    for _ in range(int(65 / 0.5)):
+        texts += [m.text for m in of_type(ap.step(0.5), "STATUSTEXT")]
+    assert texts == ["PreArm: DO_LAND_START set and RTL_AUTOLAND disable"] * 3  # at 0, 30 and 60 s
+    param_set(ap, "RTL_AUTOLAND", 2.0)
+    assert not any(of_type(ap.step(0.5), "STATUSTEXT") for _ in range(int(65 / 0.5)))
