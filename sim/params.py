@@ -137,7 +137,7 @@ class ParamServer:
         self.specs = tuple(specs)
         self.policy = policy
         self._index = {spec.name: i for i, spec in enumerate(self.specs)}
-        self._folded = {spec.name.upper(): spec.name for spec in self.specs}
+        self._folded = {spec.name.upper(): spec.name for spec in self.specs if spec.any_case}
         self.values: dict[str, float] = {spec.name: spec.default for spec in self.specs}
         for name, value in (overrides or {}).items():
             self.values[name] = float(value)

@@ -407,6 +407,8 @@ class ParamSpec:
     # ArduPilot: a PARAM_SET to the default of a value never saved is echoed with this type
     # (AP_Param::save_sync sends the type of the parameter's group: REAL32 on the wire)
     unsaved_echo_type: int | None = None
+    # found by a name in any case, where the policy allows it (ArduPilot: some are, some not)
+    any_case: bool = False
 
     @property
     def integer(self) -> bool:
@@ -421,7 +423,8 @@ class ParamPolicy:
     bytewise: bool
     # AUTOPILOT_VERSION capability bits that announce the encoding
     capabilities: int
-    # names are looked up ignoring case, and a by-name reply carries the name as asked
+    # the rows marked any_case are found by a name in any case, and a by-name reply
+    # carries the name as asked
     case_insensitive: bool
     # PARAM_REQUEST_READ reads by name for every negative index (PX4) or for -1 only
     by_name_if_negative: bool

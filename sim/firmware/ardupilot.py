@@ -433,6 +433,31 @@ PLANE_PARAMS: tuple[ParamSpec, ...] = (
     _p("FENCE_RADIUS", REAL32, 300, "m", (30, 10000)),
 )
 
+
+def _any_case(specs: tuple[ParamSpec, ...], names: set[str]) -> tuple[ParamSpec, ...]:
+    return tuple(replace(spec, any_case=spec.name in names) for spec in specs)
+
+
+# [SITL] a PARAM_REQUEST_READ of each name in lower case: these answered with PARAM_VALUE, the
+# others with PARAM_ERROR DOES_NOT_EXIST (AP_Param::find: not every part of a name compares
+# ignoring case)
+_FENCE_ANY_CASE = {"FENCE_ENABLE", "FENCE_ACTION", "FENCE_ALT_MAX", "FENCE_MARGIN", "FENCE_TYPE", "FENCE_RADIUS"}
+COPTER_PARAMS = _any_case(COPTER_PARAMS, {"RTL_ALT_M", "LAND_SPD_MS", "RTL_LOIT_TIME", "WP_YAW_BEHAVIOR", *_FENCE_ANY_CASE})
+PLANE_PARAMS = _any_case(
+    PLANE_PARAMS,
+    {
+        "AIRSPEED_CRUISE",
+        "AIRSPEED_MIN",
+        "AIRSPEED_MAX",
+        "ROLL_LIMIT_DEG",
+        "WP_RADIUS",
+        "WP_LOITER_RAD",
+        "RTL_AUTOLAND",
+        "RTL_ALTITUDE",
+        *_FENCE_ANY_CASE,
+    },
+)
+
 # [GCS_Param] [SITL]: an unknown name or index gets PARAM_ERROR DOES_NOT_EXIST (4.8; the older
 # GCS_Param.cpp said nothing), the name as asked and index -1, or no name and the index asked;
 # a NaN set PARAM_ERROR VALUE_OUT_OF_RANGE; a by-name reply and the set's echo carry
@@ -441,7 +466,7 @@ PLANE_PARAMS: tuple[ParamSpec, ...] = (
 PARAM_POLICY = ParamPolicy(
     bytewise=False,
     capabilities=M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT,  # [SITL] AUTOPILOT_VERSION: no ENCODE_C_CAST bit
-    case_insensitive=True,  # [SITL] "wp_radius" is found; the reply says "wp_radius"
+    case_insensitive=True,  # [SITL] "wp_radius" is found (not "wp_spd"); the reply says "wp_radius"
     by_name_if_negative=False,  # [GCS_Param] index -1 only; [SITL] -2: no reply
     echo_request_index=True,
     echo_to_all=True,

@@ -96,8 +96,9 @@ def test_ardupilot_read_by_name_and_by_index() -> None:
     for out, index in ((read(ap, "", count), count), (read(ap, "WP_SPD", -2), -2)):
         (error,) = of_type(out, "PARAM_ERROR")
         assert (error.param_id, error.param_index, error.error) == ("", index, M.MAV_PARAM_ERROR_DOES_NOT_EXIST)
-    # ArduPilot finds a name whatever its case and answers with the name as asked
-    assert of_type(read(ap, "wp_spd"), "PARAM_VALUE")[0].param_id == "wp_spd"
+    # ArduPilot finds some names whatever their case, answering with the name as asked (SITL)
+    assert of_type(read(ap, "rtl_alt_m"), "PARAM_VALUE")[0].param_id == "rtl_alt_m"
+    assert of_type(read(ap, "wp_spd"), "PARAM_ERROR")[0].param_id == "wp_spd"
     assert of_type(read(ap, "MAV_SYSID"), "PARAM_VALUE")[0].param_type == M.MAV_PARAM_TYPE_INT16
 
 

@@ -749,9 +749,6 @@ def _changes(events: list[Any]) -> list[Any]:
 from sim.firmware.ardupilot import COPTER_PARAMS, PLANE_PARAMS  # noqa: E402
 
 ARDUPLANE = _CONFTEST.ARDUPILOT_DIR / "arduplane"
-# SITL's own chatter: STAT_RUNTIME every few seconds, the barometers' ground pressure while
-# it calibrates; never part of an exchange.
-PARAM_CHATTER = ("STAT_", "BARO")
 
 
 @pytest.fixture(scope="module")
@@ -763,8 +760,10 @@ def planes(tmp_path_factory):
 
 
 def param_exchange(peer: Peer, msg: Any, names: Iterable[str] = (), window_s: float = 0.5, until: int = 1) -> list[Any]:
-    """Send one parameter message; the PARAM_VALUEs (of ``names``, or any but SITL's chatter) and
-    PARAM_ERRORs that come back, ending ``until`` replies in or after the window."""
+    """Send one parameter message; the PARAM_VALUEs and PARAM_ERRORs that come back, ending
+    ``until`` replies in or after the window. A PARAM_VALUE with index 65535 counts only when
+    it names one of ``names``: SITL sends such notifications of values it changes itself
+    (STAT_RUNTIME, BARO1_GND_PRESS, MIS_TOTAL, EK3_SRC1_POSXY ...) whenever it likes."""
     wanted = set(names)
     peer.drain()
     peer.send(msg)
@@ -774,11 +773,10 @@ def param_exchange(peer: Peer, msg: Any, names: Iterable[str] = (), window_s: fl
         got = peer.conn.recv_match(type=["PARAM_VALUE", "PARAM_ERROR"], blocking=True, timeout=0.02)
         if got is None:
             continue
-        if got.get_type() == "PARAM_VALUE":
-            if wanted and got.param_id not in wanted:
-                continue
-            if not wanted and got.param_id.startswith(PARAM_CHATTER):
-                continue
+        if got.get_type() == "PARAM_VALUE" and (got.param_index == 65535) and got.param_id not in wanted:
+            continue
+        if got.get_type() == "PARAM_VALUE" and wanted and got.param_id not in wanted:
+            continue
         out.append(got)
     return out
 
@@ -844,6 +842,8 @@ def test_parameter_list_index_and_unknown_names_behave_alike(request, which):
         for index in (0, (count or 1) - 1):
             (reply,) = param_exchange(peer, read_msg("", index), window_s=2.0)
             out.append((reply.param_index == index, reply.param_id == listed[index].param_id, reply.param_count == count))
+        lower = next(iter(table)).lower()  # found whatever its case, answered as asked
+        out.append([value_fields(m) for m in param_exchange(peer, read_msg(lower), [lower], window_s=2.0)])
         for msg in (read_msg("NO_SUCH_PARAM"), read_msg("WPNAV_SPEED"), read_msg("", -2)):
             out.append([value_fields(m) for m in param_exchange(peer, msg, window_s=2.0)])
         past_end = param_exchange(peer, read_msg("", count or 0), window_s=2.0)
@@ -938,3 +938,38 @@ def test_arduplane_refuses_a_mission_with_do_land_start_while_rtl_autoland_is_0(
     results = run_both(planes, script)
     assert results["sitl"][0] == (M.MAV_RESULT_FAILED, [(M.MAV_SEVERITY_CRITICAL, land_start)])
     assert_same(results, "arming with DO_LAND_START, and with an enabled fence")
+
+
+def test_param_set_echo_reaches_every_link_and_capabilities_say_float(vehicles):
+    """ArduPilot sends the echo of a PARAM_SET to every active link (send_to_active_channels),
+    and its AUTOPILOT_VERSION announces PARAM_FLOAT (neither byte-wise nor C-cast)."""
+    encoding = (
+        M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+        | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+        | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+    )
+
+    def script(peer: Peer) -> Any:
+        other = Peer(vehicles.sitl_url2 if peer is vehicles.sitl else vehicles.sim_url2, sysid=254)
+        try:
+            assert param_exchange(other, read_msg("WP_SPD"), ["WP_SPD"], window_s=2.0)  # the link is active now
+            other.drain()
+            mine = param_exchange(peer, set_msg("WP_SPD", 8.0, M.MAV_PARAM_TYPE_REAL32), ["WP_SPD"], window_s=2.0)
+            theirs = other.wait("PARAM_VALUE", 2.0, cond=lambda m: m.param_id == "WP_SPD")
+            param_exchange(peer, set_msg("WP_SPD", 10.0, M.MAV_PARAM_TYPE_REAL32), ["WP_SPD"], window_s=2.0)
+            version = [
+                m
+                for m in peer.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+                if m.get_type() == "AUTOPILOT_VERSION"
+            ]
+            return (
+                [value_fields(m) for m in mine],
+                None if theirs is None else value_fields(theirs),
+                [m.capabilities & encoding for m in version],
+            )
+        finally:
+            other.close()
+
+    results = run_both(vehicles, script)
+    assert results["sitl"][2] == [M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT]
+    assert_same(results, "PARAM_SET echo on a second link, parameter encoding")
