@@ -9,7 +9,11 @@ link for fault tests.
     from sim import Simulator, SimulatorConfig
     with Simulator(SimulatorConfig(listen="udpin:127.0.0.1:0", speedup=50)) as sim:
         url = sim.connect_url          # e.g. "udpout:127.0.0.1:53211" for pymavlink
-        v = sim.vehicle(1)             # v.mission(), v.armed, v.mode, v.track, ...
+        v = sim.vehicle(1)             # v.mission(), v.armed, v.mode, v.track, v.params, ...
+
+The vehicle answers the MAVLink parameter protocol with its firmware's names,
+types and defaults (sim/firmware), and flies with them; tests change them with
+``SimulatorConfig(params={"WP_SPD": 5.0})`` (``--param WP_SPD=5``) or PARAM_SET.
 
 Units: degrees, metres, seconds; names say which (alt_m, speed_m_s, timeout_s).
 """

@@ -400,3 +400,13 @@ def test_a_failing_check_is_told_every_30_s_while_disarmed() -> None:
     assert texts == ["PreArm: DO_LAND_START set and RTL_AUTOLAND disable"] * 3  # at 0, 30 and 60 s
     param_set(ap, "RTL_AUTOLAND", 2.0)
     assert not any(of_type(ap.step(0.5), "STATUSTEXT") for _ in range(int(65 / 0.5)))
+
+
+def test_a_param_set_in_flight_changes_the_speed_from_then_on() -> None:
+    ap = autopilot()
+    _start(ap, _north_leg(800.0))
+    before = _fly(ap, 40.0)
+    assert before[-1][2] == pytest.approx(10.0, abs=0.3)
+    param_set(ap, "WP_SPD", 4.0)
+    after = _fly(ap, 20.0)
+    assert after[-1][2] == pytest.approx(4.0, abs=0.3)
