@@ -365,6 +365,8 @@ REPORTING = Reporting(
 # ---------------------------------------------------------------------- parameters
 
 REAL32, INT8, INT16, INT32 = M.MAV_PARAM_TYPE_REAL32, M.MAV_PARAM_TYPE_INT8, M.MAV_PARAM_TYPE_INT16, M.MAV_PARAM_TYPE_INT32
+# ranges: the parameter docs' as recalled (4.8's new names in the old ones' units), not
+# re-read row by row; the values and types are measured
 _S = "[SITL] value and type; [docs] range"
 _BOUNDS_32 = (-(2.0**31), 2.0**31 - 1)
 

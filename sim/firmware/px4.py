@@ -124,6 +124,7 @@ REPORTING = Reporting(
 
 REAL32, INT32 = M.MAV_PARAM_TYPE_REAL32, M.MAV_PARAM_TYPE_INT32
 _MD = "[PX4] metadata default, @min/@max"
+# the default read in PX4's metadata; its range not (a range the simulator flies)
 _SIM = "[PX4] metadata default; range: what the simulator flies"
 
 
@@ -133,12 +134,12 @@ def _p(name: str, mav_type: int, default: float, unit: str, valid: tuple[float, 
 
 # PX4 builds every module into its SITL, so one table serves both airframes.
 PARAMS: tuple[ParamSpec, ...] = (
-    _p("MAV_SYS_ID", INT32, 1, "", (1, 250)),
+    _p("MAV_SYS_ID", INT32, 1, "", (1, 250), _SIM),
     # multicopter position control (mc_pos_control)
-    _p("MPC_XY_CRUISE", REAL32, 5, "m/s", (3, 20)),
-    _p("MPC_XY_VEL_MAX", REAL32, 12, "m/s", (0, 20)),
-    _p("MPC_ACC_HOR", REAL32, 3, "m/s/s", (2, 15)),
-    _p("MPC_Z_VEL_MAX_UP", REAL32, 3, "m/s", (0.5, 8)),
+    _p("MPC_XY_CRUISE", REAL32, 5, "m/s", (3, 20), _SIM),
+    _p("MPC_XY_VEL_MAX", REAL32, 12, "m/s", (0, 20), _SIM),
+    _p("MPC_ACC_HOR", REAL32, 3, "m/s/s", (2, 15), _SIM),
+    _p("MPC_Z_VEL_MAX_UP", REAL32, 3, "m/s", (0.5, 8), _SIM),
     _p("MPC_Z_VEL_MAX_DN", REAL32, 1.5, "m/s", (0.5, 4)),
     _p("MPC_LAND_SPEED", REAL32, 0.7, "m/s", (0.6, 4), _SIM),
     # navigator
@@ -147,7 +148,7 @@ PARAMS: tuple[ParamSpec, ...] = (
     _p("NAV_FW_ALT_RAD", REAL32, 10, "m", (0.05, 200)),
     _p("MIS_TAKEOFF_ALT", REAL32, 2.5, "m", (0, 80), _SIM),
     _p("RTL_RETURN_ALT", REAL32, 60, "m", (0, 150), _SIM),
-    _p("NAV_DLL_ACT", INT32, 0, "", (0, 6)),  # data link loss: 0 disabled
+    _p("NAV_DLL_ACT", INT32, 0, "", (0, 6), _SIM),  # data link loss: 0 disabled
     _p("GF_ACTION", INT32, 2, "", (0, 5)),  # geofence breach: 2 hold
     # fixed-wing TECS and path control
     _p("FW_AIRSPD_TRIM", REAL32, 15, "m/s", (0.5, 40), _SIM),
