@@ -95,6 +95,7 @@ class SimulatorCore:
                     max_items=config.max_items,
                     ready_after_s=config.ready_after_s,
                     max_stream_rate_hz=config.telemetry_max_hz,
+                    params=config.params,
                 )
             )
         key = config.signing_key
@@ -347,6 +348,12 @@ class VehicleHandle:
     def track(self) -> list[TrackPoint]:
         with self._sim._lock:
             return list(self._ap().track)
+
+    @property
+    def params(self) -> dict[str, float]:
+        """The parameter values as the vehicle holds them now (NAME -> value)."""
+        with self._sim._lock:
+            return dict(self._ap().params.values)
 
     @property
     def fence_breaches(self) -> list[FenceBreach]:
