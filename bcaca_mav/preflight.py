@@ -13,6 +13,11 @@ they come from:
 - ArduPilot (ArduCopter ModeAuto::init, ArduPlane's auto takeoff): a vehicle on
   the ground enters AUTO only for a mission whose first navigation item is a
   takeoff ("Auto: Missing Takeoff Cmd").
+- ArduPilot, AC_Fence's pre-arm check: FENCE_ENABLE 1 with none of the
+  FENCE_TYPE kinds present fails arming ("Arm: Fences enabled, but none
+  selected", seen on SITL 4.8.0-dev). An altitude or circle fence is always
+  present; a polygon only when the vehicle holds one, so a polygon-only
+  FENCE_TYPE (ArduPlane's default 4) needs the mission's fence (--fence).
 - PX4, MIS_TKO_LAND_REQ (navigator's mission feasibility checks): 1 a takeoff
   is required, 2 a landing, 3 both, 4 both or neither, 5 a landing if there
   is a takeoff; the mission is rejected otherwise.
@@ -60,12 +65,14 @@ def _nav_items(items: Sequence[MissionItem], home_at_seq0: bool) -> list[Mission
 
 
 def check_mission(items: Sequence[MissionItem], params: Mapping[str, float], *, firmware: str,
-                  vehicle_type: str, home_at_seq0: bool, from_ground: bool = True) -> Preflight:
+                  vehicle_type: str, home_at_seq0: bool, from_ground: bool = True,
+                  has_fence: bool = False) -> Preflight:
     """The pre-arm rules for this firmware and vehicle type over ``items`` (as the
     mission is built for the firmware: seq 0 is home where ``home_at_seq0``).
     ``from_ground``: the mission is to be started on the ground (fly); an upload
     alone may be for a vehicle in the air, where a mission without a takeoff is
-    fine, so there the takeoff rule is a note."""
+    fine, so there the takeoff rule is a note. ``has_fence``: the upload carries a
+    polygon fence."""
     items = tuple(items)
     findings: list[Finding] = []
     if firmware == "ardupilot":
@@ -73,6 +80,9 @@ def check_mission(items: Sequence[MissionItem], params: Mapping[str, float], *, 
             items, finding = _land_start_rule(items, params)
             if finding is not None:
                 findings.append(finding)
+        finding = _fence_rule(params, has_fence, from_ground)
+        if finding is not None:
+            findings.append(finding)
         nav = _nav_items(items, home_at_seq0)
         if nav and nav[0].command not in _TAKEOFFS:
             findings.append(Finding(
@@ -101,6 +111,23 @@ def _land_start_rule(items: tuple[MissionItem, ...], params: Mapping[str, float]
         f"the mission goes up without it. It still lands at its end; an RTL (commanded or a failsafe) flies "
         f"home and circles there{circles} instead of landing by the mission's approach "
         "(--set-param RTL_AUTOLAND=2 keeps DO_LAND_START)")
+
+
+_FENCE_ALT_MAX, _FENCE_CIRCLE, _FENCE_POLYGON = 1, 2, 4
+
+
+def _fence_rule(params: Mapping[str, float], has_fence: bool, from_ground: bool) -> Finding | None:
+    enabled, kinds = params.get("FENCE_ENABLE"), params.get("FENCE_TYPE")
+    if enabled is None or kinds is None or int(enabled) == 0:
+        return None
+    kinds = int(kinds)
+    if kinds & (_FENCE_ALT_MAX | _FENCE_CIRCLE) or has_fence:
+        return None
+    what = "a polygon fence" if kinds & _FENCE_POLYGON else "a fence of the kinds selected"
+    return Finding("fence", f"FENCE_ENABLE is 1 and FENCE_TYPE {kinds} selects only {what}: ArduPilot refuses to arm "
+                   "unless the vehicle holds one (\"Arm: Fences enabled, but none selected\"), and this upload "
+                   "carries none; give --fence to upload the map's fence, or set FENCE_ENABLE=0",
+                   refused=from_ground)
 
 
 _PX4_TKO_LAND = {

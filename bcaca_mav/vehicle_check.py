@@ -163,7 +163,8 @@ def fit_to_vehicle(bridge: Bridge, config: MissionConfig, result: PlanResult, mi
     if where is not None:
         mission = replace(mission, home=(where.home_lat_deg, where.home_lon_deg, where.home_alt_m))
     preflight = check_mission(mission.items, raw, firmware=vehicle.firmware, vehicle_type=kind,
-                              home_at_seq0=mission.firmware.value == "ardupilot", from_ground=from_ground)
+                              home_at_seq0=mission.firmware.value == "ardupilot", from_ground=from_ground,
+                              has_fence=bool(mission.fence))
     for refusal in preflight.refusals:
         raise UnflyableError(f"{config.source}: this vehicle would refuse the mission: {refusal.message}")
     mission = replace(mission, items=preflight.items)

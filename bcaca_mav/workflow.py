@@ -410,7 +410,8 @@ def mission_for_vehicle(bridge: Bridge, source: UploadSource, *, set_params: Seq
     mission = source.mission
     preflight = check_mission(mission.items, {n: v.value for n, v in read.values.items()},
                               firmware=bridge.firmware.value, vehicle_type=kind,
-                              home_at_seq0=mission.firmware is Firmware.ARDUPILOT, from_ground=False)
+                              home_at_seq0=mission.firmware is Firmware.ARDUPILOT, from_ground=False,
+                              has_fence=bool(mission.fence))
     for refusal in preflight.refusals:
         raise UnflyableError(f"{source.path}: this vehicle would refuse the mission: {refusal.message}")
     return replace(mission, items=preflight.items), None, preflight.findings

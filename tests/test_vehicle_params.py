@@ -114,3 +114,18 @@ def test_a_mission_file_without_vehicle_keys_pins_nothing():
     assert replace(config.vehicle, pinned=frozenset()).pinned == frozenset()
     assert "type" in config.vehicle.pinned or config.vehicle.pinned <= {"firmware", "type", "takeoff_alt_m",
                                                                         "cruise_alt_m", "end_action"}
+
+
+@pytest.mark.parametrize(("fence_type", "has_fence", "refused"), [(4, False, True), (4, True, False), (7, False, False),
+                                                                  (1, False, False)])
+def test_an_enabled_polygon_fence_needs_the_missions_fence(fence_type, has_fence, refused):
+    items = (HOME, _item(22), _item(16), _item(21))
+    params = {"FENCE_ENABLE": 1, "FENCE_TYPE": fence_type}
+    out = check_mission(items, params, firmware="ardupilot", vehicle_type="plane", home_at_seq0=True,
+                        has_fence=has_fence)
+    assert bool(out.refusals) is refused
+    if refused:
+        assert "Fences enabled, but none selected" in out.refusals[0].message and "--fence" in out.refusals[0].message
+    off = check_mission(items, {**params, "FENCE_ENABLE": 0}, firmware="ardupilot", vehicle_type="plane",
+                        home_at_seq0=True)
+    assert not off.findings

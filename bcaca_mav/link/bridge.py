@@ -481,7 +481,7 @@ class Bridge:
         self.telemetry_plugin.observe(msg, kind)
 
     def _addressed_to_us(self, msg) -> bool:
-        if msg.get_type() not in _MISSION_MESSAGES and msg.get_type() not in ("COMMAND_ACK", "PARAM_VALUE"):
+        if msg.get_type() not in _MISSION_MESSAGES and msg.get_type() not in ("COMMAND_ACK", "PARAM_VALUE", "PARAM_ERROR"):
             return False
         if (msg.get_srcSystem(), msg.get_srcComponent()) != (
             self.target_system,

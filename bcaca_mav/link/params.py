@@ -5,9 +5,10 @@ As MAVSDK's Param plugin and QGroundControl's parameter manager do it
 
 - :class:`ParamReader` reads named parameters with PARAM_REQUEST_READ, a few
   requests in flight at once, each resent after ``timeout_s`` up to
-  ``retries`` times. A name the vehicle never answers for is *missing*, not an
-  error: the firmware may not have it (ArduPilot and PX4 stay silent for an
-  unknown name).
+  ``retries`` times. A name the vehicle does not have is *missing*, not an
+  error: ArduPilot 4.8 (SITL) and PX4 main answer it with PARAM_ERROR
+  DOES_NOT_EXIST; older firmware stays silent, and a name never answered for
+  is missing too.
 - :class:`ParamLister` asks for every parameter with PARAM_REQUEST_LIST, then
   asks by index for those the link lost, until each index is in or out of
   retries.
@@ -114,6 +115,12 @@ def param_name(msg) -> str:
     if isinstance(raw, bytes):
         raw = raw.decode("ascii", "replace")
     return raw.split("\0", 1)[0]
+
+
+def error_name(msg) -> str:
+    """A PARAM_ERROR's MAV_PARAM_ERROR, as a word."""
+    entry = mavlink.enums.get("MAV_PARAM_ERROR", {}).get(msg.error)
+    return entry.name.removeprefix("MAV_PARAM_ERROR_") if entry is not None else str(msg.error)
 
 
 def _value_of(msg, bytewise: bool) -> ParamValue:
@@ -226,6 +233,12 @@ class ParamReader(_Exchange):
         if not self._check_running("receive"):
             return []
         self.heard(now)
+        if msg.get_type() == "PARAM_ERROR":
+            name = param_name(msg)
+            if name in self._sent:  # the vehicle says it has no such parameter
+                del self._sent[name]
+                self._given_up.append(name)
+            return self._fill(now)
         if msg.get_type() != "PARAM_VALUE":
             return []
         name = param_name(msg)
@@ -431,6 +444,8 @@ class ParamSetter(_Exchange):
         if not self._check_running("receive"):
             return []
         self.heard(now)
+        if msg.get_type() == "PARAM_ERROR" and param_name(msg) == self.name:
+            return self._fail(f"the vehicle refused {self.name} = {self.wanted:g}: {error_name(msg)}")
         if msg.get_type() != "PARAM_VALUE" or param_name(msg) != self.name:
             return []
         self.value = _value_of(msg, self.bytewise)

@@ -35,13 +35,14 @@ class FakeVehicle:
     (a read-only name keeps its value). ``drop`` loses that share each way."""
 
     def __init__(self, table: dict[str, tuple[float, int]], *, drop: float = 0.0, seed: int = 0,
-                 read_only: frozenset[str] = frozenset(), bytewise: bool = False) -> None:
+                 read_only: frozenset[str] = frozenset(), bytewise: bool = False, errors: bool = False) -> None:
         self.table = dict(table)
         self.names = list(table)
         self.drop = drop
         self.rng = random.Random(seed)
         self.read_only = read_only
         self.bytewise = bytewise
+        self.errors = errors  # ArduPilot 4.8: PARAM_ERROR DOES_NOT_EXIST for an unknown name
         self.received: list = []
 
     def _value(self, name: str, index: int):
@@ -60,7 +61,12 @@ class FakeVehicle:
                     return []
                 return [self._value(self.names[msg.param_index], msg.param_index)]
             name = param_name(msg)
-            return [self._value(name, 65535)] if name in self.table else []
+            if name in self.table:
+                return [self._value(name, 65535)]
+            if self.errors:
+                return [mavlink.MAVLink_param_error_message(255, 190, name.encode(), -1,
+                                                            mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST)]
+            return []
         if kind == "PARAM_REQUEST_LIST":
             return [self._value(n, i) for i, n in enumerate(self.names)]
         if kind == "PARAM_SET":
@@ -107,6 +113,15 @@ def test_a_read_gets_every_name_and_reports_the_unknown_one_missing():
     assert reader.missing == ("NO_SUCH",)
     # Once answers showed the round trip, a silent name costs a fraction of the full timeouts.
     assert took_s < reader.timeout_s * 2
+
+
+def test_a_name_the_vehicle_says_it_lacks_is_missing_at_once():
+    vehicle = FakeVehicle(TABLE, errors=True)
+    reader = ParamReader(["ROLL_LIMIT_DEG", "WPNAV_SPEED"])
+    took_s = run(reader, vehicle)
+    assert reader.missing == ("WPNAV_SPEED",) and "ROLL_LIMIT_DEG" in reader.values
+    assert sum(m.get_type() == "PARAM_REQUEST_READ" for m in vehicle.received) == 2  # asked once each
+    assert took_s < 0.1
 
 
 @pytest.mark.parametrize("seed", range(10))
