@@ -21,7 +21,7 @@ HOME = (-35.363261 - 0.0009, 149.165230, 584.0)
 
 
 def test_fly_without_connect_starts_the_simulator_and_reports(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["fly", MISSION, "--speedup", "10"]) == 0
+    assert main(["fly", MISSION]) == 0  # at the default 20x
     out = capsys.readouterr().out
     assert "mission completed" in out
     assert "landed (EXTENDED_SYS_STATE), disarmed" in out
@@ -163,12 +163,12 @@ def test_a_fence_breach_fails_the_flight(monkeypatch, capsys: pytest.CaptureFixt
 
 
 def test_fly_waits_for_a_vehicle_that_has_no_position_yet(capsys: pytest.CaptureFixture[str]) -> None:
-    # No position (and no home) for the first 100 simulated seconds: 5 s of wall time at
+    # No position (and no home) for the first 60 simulated seconds: 3 s of wall time at
     # 20x, more than planning and connecting take. Where the vehicle stands is checked
     # before the upload, so fly waits for it there. Telemetry as fly's own simulator
     # has it (bcaca-sim's default cap, 10 Hz of wall time, leaves gaps at 20x).
     home = build_from_config(load_mission(MISSION))[1].home  # the start cell, as fly's own simulator
-    config = SimulatorConfig(listen="udpin:127.0.0.1:0", home=home, speedup=20, ready_after_s=100, telemetry_max_hz=80)
+    config = SimulatorConfig(listen="udpin:127.0.0.1:0", home=home, speedup=20, ready_after_s=60, telemetry_max_hz=80)
     with Simulator(config) as sim:
         assert main(["fly", MISSION, "--connect", sim.connect_url, "--arm-timeout-s", "60"]) == 0
     out = capsys.readouterr().out

@@ -22,7 +22,9 @@ MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 PAIRS = [((0, 0), (19, 19)), ((19, 0), (0, 19)), ((10, 0), (10, 19)), ((0, 10), (19, 10))]
 # 5x: on a 2-core machine shared with other work (load 10), 10x once left a 7 s gap of vehicle
 # time in a track (the process stalled 0.7 s), and a track with a gap is not checked.
-FAST = {"speedup": 5.0, "workers": 1, "heartbeat_timeout_s": 5.0}
+# Simulated time at 20x: the flights take seconds, and the track still has no gap (start_simulator
+# raises the telemetry rate with the speed-up).
+FAST = {"speedup": 20.0, "workers": 1, "heartbeat_timeout_s": 5.0}
 
 
 def _fleet(tmp_path: Path, n: int, extra: list[dict] = ()) -> Path:
@@ -152,7 +154,7 @@ def test_fly_batch_prints_each_vehicle_and_a_table_and_fails_for_one_vehicle(tmp
 
     monkeypatch.setattr(fleet, "fly_fleet", with_drop)
     monkeypatch.setattr(fleet, "FleetOptions", lambda **kw: FleetOptions(**kw | {"transfer_timeout_s": 0.3, "retries": 2}))
-    code = main(["fly-batch", str(_fleet(tmp_path, 3)), "--speedup", "5", "--workers", "1"])
+    code = main(["fly-batch", str(_fleet(tmp_path, 3)), "--speedup", "20", "--workers", "1"])
     out, err = capsys.readouterr()
     assert code == 4
     lines = out.splitlines()

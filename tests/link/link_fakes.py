@@ -70,6 +70,12 @@ class FakeVehicle:
     def receive(self, msg, now: float) -> list:
         kind = msg.get_type()
         mt = getattr(msg, "mission_type", 0)
+        if kind in ("PARAM_REQUEST_READ", "PARAM_SET"):
+            # A vehicle with no parameters, as ArduPilot 4.8 answers a name it does not have.
+            name = msg.param_id.encode() if isinstance(msg.param_id, str) else msg.param_id
+            return [mavlink.MAVLink_param_error_message(msg.get_srcSystem(), msg.get_srcComponent(), name,
+                                                        getattr(msg, "param_index", -1),
+                                                        mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST)]
         if kind == "MISSION_COUNT":
             if msg.count > self.capacity:
                 return [self._ack(mavlink.MAV_MISSION_NO_SPACE, mt)]
