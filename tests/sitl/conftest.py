@@ -97,7 +97,7 @@ def _port_free(port: int) -> bool:
     return True
 
 
-def start_sitl(tmp_path: Path, *, speedup: float = 10, extra_args: tuple[str, ...] = (), vehicle: str = "copter",
+def start_sitl(tmp_path: Path, *, speedup: float = 10, extra_args: tuple[str, ...] = (), vehicle: str | None = None,
                params: dict[str, float] | None = None, home: str | None = None) -> SitlInstance:
     """Start one SITL on the lowest free instance number from the first one and return once
     SERIAL0 listens (numbers of stopped instances are used again, so that a session's dozen
@@ -108,7 +108,9 @@ def start_sitl(tmp_path: Path, *, speedup: float = 10, extra_args: tuple[str, ..
             break
     rundir = tmp_path / f"sitl{instance}"
     rundir.mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ, SPEEDUP=str(speedup), RUNDIR=str(rundir), VEHICLE=vehicle)
+    env = dict(os.environ, SPEEDUP=str(speedup), RUNDIR=str(rundir))
+    if vehicle is not None:  # else start.sh's choice (VEHICLE in the environment, or the copter)
+        env["VEHICLE"] = vehicle
     if params:
         # Parameters a vehicle boots with beside its defaults (start.sh's EXTRA_DEFAULTS).
         extra = rundir / "extra.parm"
@@ -127,7 +129,7 @@ def start_sitl(tmp_path: Path, *, speedup: float = 10, extra_args: tuple[str, ..
 def sitl_factory(tmp_path):
     started: list[SitlInstance] = []
 
-    def factory(*, speedup: float = 10, extra_args: tuple[str, ...] = (), vehicle: str = "copter",
+    def factory(*, speedup: float = 10, extra_args: tuple[str, ...] = (), vehicle: str | None = None,
                 params: dict[str, float] | None = None, home: str | None = None) -> SitlInstance:
         instance = start_sitl(tmp_path, speedup=speedup, extra_args=extra_args, vehicle=vehicle, params=params,
                               home=home)

@@ -123,7 +123,8 @@ def test_a_copter_off_the_start_cell_is_refused_before_arming_and_flies_clear_fr
     assert "--from-vehicle" in out and "uploaded" not in out and "Arming motors" not in out
     code = cli.main(["check", str(path), "--connect", sitl.url, "--from-vehicle"])
     out = capsys.readouterr().out
-    assert code == 0, out
+    # Just booted, SITL may still fail a PreArm check of its own ("Gyros inconsistent"): check says so.
+    assert code == 0 or (code == 4 and "vehicle pre-arm checks: failing: PreArm: " in out), out
     assert "re-planned for this vehicle: from the cell it stands in" in out
     assert "vehicle parameters: WP_SPD 10 m/s" in out
     code, out = _fly(path, sitl.url, capsys, "--from-vehicle")
