@@ -38,6 +38,7 @@ from bcaca_mav.errors import BcacaMavError, ConfigError
 from bcaca_mav.fleet import DEFAULT_FLEET_SPEEDUP
 from bcaca_mav.grid import load_map_file
 from bcaca_mav.link.bridge import FenceBreach, ItemReached, OnFailure, Position, StatusText, TransferProgress
+from bcaca_mav.link.options import LinkOptions
 from bcaca_mav.link.params import check_name
 from bcaca_mav.link.plugins.param import parse_assignment
 from bcaca_mav.mission.formats.plan import write_plan
@@ -51,6 +52,7 @@ from bcaca_mav.workflow import (
     DEFAULT_SIM_SPEEDUP,
     EXPORT_FORMATS,
     SIM_SPEEDUP_RANGE,
+    FlightOptions,
     build_from_config,
     check_vehicle,
     connect,
@@ -392,10 +394,24 @@ def _upload_bar() -> Callable[[TransferProgress], None]:
     return _UploadBars()
 
 
+def link_options(args: argparse.Namespace) -> LinkOptions:
+    """The link options as the flags give them, built once for the job."""
+    return LinkOptions(connect_url=args.connect, baud=args.baud, heartbeat_timeout_s=args.heartbeat_timeout_s,
+                       signing_key=args.signing_key, fast_recovery=args.fast_recovery,
+                       allow_remote=args.allow_remote, target_system=getattr(args, "target_system", None),
+                       target_component=getattr(args, "target_component", None))
+
+
+def flight_options(args: argparse.Namespace) -> FlightOptions:
+    """fly's and fly-batch's flight options as the flags give them."""
+    return FlightOptions(fence=args.fence, speedup=args.speedup, timeout_s=args.flight_timeout_s,
+                         arm_timeout_s=args.arm_timeout_s, verify=not args.no_verify, on_failure=args.on_failure,
+                         set_params=tuple(_set_params(args)) if hasattr(args, "set_param") else (),
+                         from_vehicle=getattr(args, "from_vehicle", False))
+
+
 def _connect(args: argparse.Namespace):
-    return connect(args.connect, timeout_s=args.heartbeat_timeout_s, signing_key=args.signing_key,
-                   baud=args.baud, fast_recovery=args.fast_recovery, allow_remote=args.allow_remote,
-                   target_system=args.target_system, target_component=args.target_component)
+    return connect(link_options(args))
 
 
 def _readback_text(report) -> str:
@@ -556,14 +572,8 @@ def cmd_fly(args: argparse.Namespace) -> int:
           f"{len(mission.items)} mission items; "
           f"flying on {where}", flush=True)
     try:
-        report = fly(config, connect_url=args.connect, fence=args.fence, speedup=args.speedup,
-                     signing_key=args.signing_key, timeout_s=args.flight_timeout_s,
-                     fast_recovery=args.fast_recovery, heartbeat_timeout_s=args.heartbeat_timeout_s, baud=args.baud,
-                     allow_remote=args.allow_remote, arm_timeout_s=args.arm_timeout_s, verify=not args.no_verify,
-                     on_upload=_upload_bar(), on_flight=view, result=result, mission=mission,
-                     on_failure=args.on_failure, target_system=args.target_system,
-                     target_component=args.target_component, set_params=_set_params(args),
-                     from_vehicle=args.from_vehicle, on_fit=print_fit)
+        report = fly(config, link_options(args), flight_options(args), on_upload=_upload_bar(), on_flight=view,
+                     result=result, mission=mission, on_fit=print_fit)
     finally:
         view.finish()
     if report.fit is not None and report.fit.mission is not mission:
@@ -710,11 +720,8 @@ def cmd_fly_batch(args: argparse.Namespace) -> int:
         with printing:
             print(one_line(f"{name}{'' if sysid is None else f' (system {sysid})'}: {text}"), flush=True)
 
-    options = FleetOptions(
-        connect_url=args.connect, sysids=args.sysids, speedup=args.speedup, signing_key=args.signing_key, baud=args.baud,
-        allow_remote=args.allow_remote, fast_recovery=args.fast_recovery, heartbeat_timeout_s=args.heartbeat_timeout_s,
-        arm_timeout_s=args.arm_timeout_s, flight_timeout_s=args.flight_timeout_s, verify=not args.no_verify,
-        on_failure=args.on_failure, fence=args.fence, workers=args.workers, dask_address=args.dask)
+    options = FleetOptions(link=link_options(args), flight=flight_options(args), sysids=args.sysids,
+                           workers=args.workers, dask_address=args.dask)
     report = fly_fleet(entries, options, on_progress=progress)
     print()
     for o in report.outcomes:

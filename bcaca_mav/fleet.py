@@ -29,14 +29,15 @@ from functools import partial
 from bcaca_mav.batch import map_entries
 from bcaca_mav.config import FleetEntry
 from bcaca_mav.errors import BcacaMavError, LinkError
-from bcaca_mav.link.bridge import Bridge, OnFailure, UploadFailed, UploadReport
+from bcaca_mav.link.bridge import Bridge, UploadFailed, UploadReport
+from bcaca_mav.link.options import LinkOptions
 from bcaca_mav.link.shared import SharedLink
 from bcaca_mav.mission.items import Mission
 from bcaca_mav.planning.result import PlanResult
 from bcaca_mav.vehicle_check import fit_to_vehicle
 from bcaca_mav.workflow import (
-    DEFAULT_ARM_TIMEOUT_S,
     DEFAULT_SIM_SPEEDUP,
+    FlightOptions,
     FlyReport,
     build_from_config,
     flight_report,
@@ -125,24 +126,18 @@ Progress = Callable[[str, "int | None", str], None]
 
 @dataclass(frozen=True)
 class FleetOptions:
-    """How the fleet is flown; the per-vehicle parts as for workflow.fly."""
+    """How the fleet is flown: the one link (``link``; its target system and
+    component aside, since ``sysids`` pick the vehicles), each vehicle's flight
+    (``flight``, as for workflow.fly; its speedup is the bundled simulator's, which
+    the vehicles share), and the fleet's own: where it is planned (``workers``,
+    ``dask_address``) and the mission protocol's timeouts (None: its defaults)."""
 
-    connect_url: str | None = None
-    sysids: tuple[int, ...] | None = None  # with connect_url: the vehicles, in the fleet's order
-    speedup: float = DEFAULT_FLEET_SPEEDUP
-    signing_key: str | None = None
-    baud: int = 57600
-    allow_remote: bool = False
-    fast_recovery: bool = False
-    heartbeat_timeout_s: float = 10.0
-    arm_timeout_s: float = DEFAULT_ARM_TIMEOUT_S
-    flight_timeout_s: float = 600.0
-    verify: bool = True
-    on_failure: OnFailure | str = OnFailure.RESTORE
-    fence: bool = False
+    link: LinkOptions = LinkOptions()
+    flight: FlightOptions = FlightOptions(speedup=DEFAULT_FLEET_SPEEDUP)
+    sysids: tuple[int, ...] | None = None  # with link.connect_url: the vehicles, in the fleet's order
     workers: int | None = None
     dask_address: str | None = None
-    transfer_timeout_s: float | None = None  # None: the mission protocol's default
+    transfer_timeout_s: float | None = None
     retries: int | None = None
 
 
@@ -164,19 +159,20 @@ def fly_fleet(
     started = time.monotonic()
     tell = on_progress or (lambda name, sysid, text: None)
     built = map_entries(
-        partial(build_entry, fence=options.fence), entries, workers=options.workers, dask_address=options.dask_address
+        partial(build_entry, fence=options.flight.fence), entries, workers=options.workers, dask_address=options.dask_address
     )
     for b in built:
         tell(b.name, None, f"planned in {b.plan_time_s:.2f} s" if b.mission is not None else f"NOT planned: {b.error}")
     if all(b.mission is None for b in built):
         outcomes = tuple(VehicleOutcome(b.name, None, PLAN, b.plan_time_s, error=b.error) for b in built)
-        return FleetReport(outcomes, options.connect_url or "", time.monotonic() - started, options.connect_url is None)
+        return FleetReport(outcomes, options.link.connect_url or "", time.monotonic() - started, options.link.connect_url is None)
     sim = None
-    if options.connect_url is None:
-        sim = start_simulator([(e.config, b.mission) for e, b in zip(entries, built)], options.speedup)
+    if options.link.connect_url is None:
+        sim = start_simulator([(e.config, b.mission) for e, b in zip(entries, built)], options.flight.speedup)
     try:
-        url = options.connect_url or sim.connect_url
-        with SharedLink.open(url, signing_key=options.signing_key, baud=options.baud, allow_remote=options.allow_remote) as link:
+        url = options.link.connect_url or sim.connect_url
+        opts = options.link
+        with SharedLink.open(url, signing_key=opts.signing_key, baud=opts.baud, allow_remote=opts.allow_remote) as link:
             sysids = _vehicles_for(link, entries, options, tuple(sim.config.sysids) if sim is not None else None)
             if on_link is not None:
                 on_link(link, sim)
@@ -195,13 +191,13 @@ def _vehicles_for(
     wanted = simulated or options.sysids
     if wanted is not None and len(wanted) != len(entries):
         raise LinkError(f"{len(entries)} missions for {len(wanted)} system ids ({_ids(wanted)}): give one system id per mission")
-    heard = link.discover(options.heartbeat_timeout_s, sysids=wanted, count=len(entries))
+    heard = link.discover(options.link.heartbeat_timeout_s, sysids=wanted, count=len(entries))
     if wanted is not None:
         missing = [(e.name, s) for e, s in zip(entries, wanted) if s not in heard]
         if missing:
             lacking = ", ".join(f"{name} (system {s})" for name, s in missing)
             raise LinkError(
-                f"{link.url}: no HEARTBEAT within {options.heartbeat_timeout_s:g} s from the vehicles of {lacking}; "
+                f"{link.url}: no HEARTBEAT within {options.link.heartbeat_timeout_s:g} s from the vehicles of {lacking}; "
                 f"heard {_ids(sorted(heard)) or 'no vehicle'}"
             )
         return tuple(wanted)
@@ -214,7 +210,7 @@ def _vehicles_for(
             why = f"systems {_ids(found[len(entries) :])} would have no mission; pick the vehicles with --sysids"
         raise LinkError(
             f"{link.url}: the fleet has {len(entries)} missions and {len(found)} vehicles answered "
-            f"(systems {_ids(found) or 'none'}) within {options.heartbeat_timeout_s:g} s: {why}"
+            f"(systems {_ids(found) or 'none'}) within {options.link.heartbeat_timeout_s:g} s: {why}"
         )
     return found
 
@@ -234,7 +230,7 @@ def _fly_all(link, sim, entries, built, sysids, options: FleetOptions, tell) -> 
         for b, s in zip(built, sysids)
     ]
     flying = [i for i, o in enumerate(outcomes) if o.stage == LINK]
-    bridges: dict[int, Bridge] = {i: link.bridge(sysids[i], fast_recovery=options.fast_recovery, **transfer) for i in flying}
+    bridges: dict[int, Bridge] = {i: link.bridge(sysids[i], fast_recovery=options.link.fast_recovery, **transfer) for i in flying}
     lock = threading.Lock()
 
     def update(i: int, **changes) -> None:
@@ -250,8 +246,8 @@ def _fly_all(link, sim, entries, built, sysids, options: FleetOptions, tell) -> 
             bridge.wait_until_booted()  # a vehicle just started takes no upload yet
             # Each vehicle decides as for fly: its parameters, where it stands, its pre-arm rules.
             try:
-                fit = fit_to_vehicle(bridge, entries[i].config, b.result, b.mission, fence=options.fence,
-                                     position_timeout_s=options.arm_timeout_s)
+                fit = fit_to_vehicle(bridge, entries[i].config, b.result, b.mission, fence=options.flight.fence,
+                                     position_timeout_s=options.flight.arm_timeout_s)
             except BcacaMavError as exc:
                 update(i, error=str(exc), holding=NOTHING_SENT)
                 tell(name, sysids[i], f"NOT uploaded: {exc}")
@@ -259,7 +255,7 @@ def _fly_all(link, sim, entries, built, sysids, options: FleetOptions, tell) -> 
             fitted[i] = (fit.config, fit.result, fit.mission)
             for line in fit.lines():
                 tell(name, sysids[i], line)
-            report = bridge.upload(fit.mission, verify=options.verify, on_failure=options.on_failure)
+            report = bridge.upload(fit.mission, verify=options.flight.verify, on_failure=options.flight.on_failure)
         except UploadFailed as exc:
             holding = exc.outcome.line()
             update(i, error=str(exc).removesuffix(f"; {holding}"), holding=holding)
@@ -277,10 +273,10 @@ def _fly_all(link, sim, entries, built, sysids, options: FleetOptions, tell) -> 
         bridge, b = bridges[i], built[i]
         config, result, mission = fitted[i]
         try:
-            bridge.arm(armable_timeout_s=options.arm_timeout_s)
+            bridge.arm(armable_timeout_s=options.flight.arm_timeout_s)
             bridge.start_mission()
             tell(b.name, sysids[i], "armed; mission started")
-            flight = bridge.monitor(timeout_s=options.flight_timeout_s, mission=mission)
+            flight = bridge.monitor(timeout_s=options.flight.timeout_s, mission=mission)
         except BcacaMavError as exc:
             update(i, error=str(exc))
             tell(b.name, sysids[i], f"flight FAILED: {exc}")

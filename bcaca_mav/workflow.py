@@ -17,6 +17,7 @@ from bcaca_mav.config import MissionConfig, load_mission
 from bcaca_mav.errors import ConfigError, NoPathError, UnflyableError
 from bcaca_mav.geo import cell2geodetic, geodetic2cell
 from bcaca_mav.link.bridge import Bridge, FlightEvent, FlightReport, OnFailure, TransferProgress, UploadReport
+from bcaca_mav.link.options import LinkOptions
 from bcaca_mav.mission.build import build_mission, flight_plan
 from bcaca_mav.mission.formats.geojson import write_geojson
 from bcaca_mav.mission.formats.plan import write_plan
@@ -119,13 +120,11 @@ def mission_from_file(path: str | Path, *, fence: bool = False, planner: str | N
     return mission if fence else replace(mission, fence=())
 
 
-def connect(url: str, *, timeout_s: float = 10.0, signing_key: str | None = None, baud: int = 57600,
-            fast_recovery: bool = False, allow_remote: bool = False, target_system: int | None = None,
-            target_component: int | None = None) -> Bridge:
-    """``target_system`` / ``target_component`` pick one vehicle on a link that carries several."""
-    return Bridge.connect(url, timeout_s=timeout_s, signing_key=signing_key, baud=baud,
-                          fast_recovery=fast_recovery, allow_remote=allow_remote,
-                          target_system=target_system, target_component=target_component)
+def connect(link: LinkOptions) -> Bridge:
+    """The vehicle ``link`` names (its connect_url; ConfigError without one)."""
+    if link.connect_url is None:
+        raise ConfigError("no vehicle to connect to: give --connect URL")
+    return Bridge.connect(link.connect_url, **link.connect_kwargs())
 
 
 #: The bundled simulator's speed-up range (sim.SimulatorConfig checks the same).
@@ -192,65 +191,78 @@ def track_problem(flight: FlightReport, max_gap_s: float = MAX_TRACK_GAP_S) -> s
     return ""
 
 
-def fly(config: MissionConfig, *, connect_url: str | None = None, fence: bool = False,
-        speedup: float = DEFAULT_SIM_SPEEDUP, signing_key: str | None = None, timeout_s: float = 600.0,
-        fast_recovery: bool = False, heartbeat_timeout_s: float = 10.0, baud: int = 57600,
-        allow_remote: bool = False, arm_timeout_s: float = DEFAULT_ARM_TIMEOUT_S, verify: bool = True,
+@dataclass(frozen=True)
+class FlightOptions:
+    """How `fly` flies a mission, beside the link it flies it on. ``speedup``: the
+    bundled simulator's, when no link is given; ``timeout_s``: how long the flight
+    is followed; ``arm_timeout_s``: how long a vehicle not ready yet is waited for
+    (its position before the upload, then arming); ``on_failure``: what a failed
+    upload that left a mixed mission turns into (restore, clear, leave);
+    ``set_params``: (NAME, value) set and read back first; ``from_vehicle``: plan
+    from the cell the vehicle stands in."""
+
+    fence: bool = False
+    speedup: float = DEFAULT_SIM_SPEEDUP
+    timeout_s: float = 600.0
+    arm_timeout_s: float = DEFAULT_ARM_TIMEOUT_S
+    verify: bool = True
+    on_failure: OnFailure | str = OnFailure.RESTORE
+    set_params: tuple[tuple[str, float], ...] = ()
+    from_vehicle: bool = False
+
+
+def fly(config: MissionConfig, link: LinkOptions | None = None, flight: FlightOptions | None = None, *,
         on_upload: Callable[[TransferProgress], None] | None = None,
-        on_failure: OnFailure | str = OnFailure.RESTORE, target_system: int | None = None,
-        target_component: int | None = None,
         on_flight: Callable[[FlightEvent], None] | None = None,
+        on_fit: Callable[[VehicleFit], None] | None = None,
         result: PlanResult | None = None, mission: Mission | None = None,
-        set_params: Sequence[tuple[str, float]] = (), from_vehicle: bool = False,
-        on_fit: Callable[[VehicleFit], None] | None = None, sim_params: dict[str, float] | None = None,
+        sim_params: dict[str, float] | None = None,
         sim_home: tuple[float, float, float] | None = None) -> FlyReport:
     """Plan -> build -> upload -> verify -> arm -> AUTO -> follow to the end.
 
-    Without ``connect_url`` the bundled simulator is started on loopback at the
-    mission's start cell (home), at ``speedup`` times real time, and stopped
-    afterwards. ``result`` and ``mission`` skip planning and building when the
-    caller has done them already. Arming waits up to ``arm_timeout_s`` for a
-    vehicle that is not ready yet. ``on_flight`` gets the vehicle's STATUSTEXT
-    and the flight's events from the first arm attempt on. ``on_failure``: what a
-    failed upload that left a mixed mission on the vehicle turns into (restore,
-    clear, leave; see Bridge.upload).
+    Without ``link.connect_url`` the bundled simulator is started on loopback at
+    the mission's start cell (home), at ``flight.speedup`` times real time, and
+    stopped afterwards. ``result`` and ``mission`` skip planning and building when
+    the caller has done them already. ``on_flight`` gets the vehicle's STATUSTEXT
+    and the flight's events from the first arm attempt on.
 
-    Before the upload the vehicle decides (bcaca_mav.vehicle_check): ``set_params``
-    (NAME, value) are set and read back, the flight parameters are read and the
+    Before the upload the vehicle decides (bcaca_mav.vehicle_check): the
+    ``set_params`` are set and read back, the flight parameters are read and the
     mission checked (and re-planned where needed) with them, the mission's pre-arm
     rules applied, and the vehicle's position checked against the start cell, or
     planned from with ``from_vehicle``; ``on_fit`` hears what came of it.
     ``sim_params`` and ``sim_home``: the bundled simulator's parameters and home
     (tests of a vehicle that differs from the mission file)."""
+    link = link or LinkOptions()
+    flight = flight or FlightOptions()
     if result is None or mission is None:
-        result, mission = build_from_config(config, fence=fence)
+        result, mission = build_from_config(config, fence=flight.fence)
     assert config.geo is not None
     sim = None
-    if connect_url is None:
-        sim = _start_simulator(config, mission, speedup, params=sim_params, home=sim_home)
-        connect_url = sim.connect_url
-        log.info("started the bundled simulator on %s at %gx", connect_url, speedup)
+    if link.connect_url is None:
+        sim = _start_simulator(config, mission, flight.speedup, params=sim_params, home=sim_home)
+        link = replace(link, connect_url=sim.connect_url)
+        log.info("started the bundled simulator on %s at %gx", link.connect_url, flight.speedup)
     try:
-        with connect(connect_url, timeout_s=heartbeat_timeout_s, signing_key=signing_key, baud=baud,
-                     fast_recovery=fast_recovery, allow_remote=allow_remote, target_system=target_system,
-                     target_component=target_component) as bridge:
+        with connect(link) as bridge:
             bridge.wait_until_booted()  # a vehicle just started takes no upload yet
-            fit = fit_to_vehicle(bridge, config, result, mission, set_params=set_params, from_vehicle=from_vehicle,
-                                 fence=fence, position_timeout_s=arm_timeout_s)
+            fit = fit_to_vehicle(bridge, config, result, mission, set_params=flight.set_params,
+                                 from_vehicle=flight.from_vehicle, fence=flight.fence,
+                                 position_timeout_s=flight.arm_timeout_s)
             if on_fit is not None:
                 on_fit(fit)
             config, result, mission = fit.config, fit.result, fit.mission
-            upload = bridge.upload(mission, verify=verify, on_progress=on_upload, on_failure=on_failure)
-            bridge.arm(armable_timeout_s=arm_timeout_s, on_event=on_flight)
+            upload = bridge.upload(mission, verify=flight.verify, on_progress=on_upload, on_failure=flight.on_failure)
+            bridge.arm(armable_timeout_s=flight.arm_timeout_s, on_event=on_flight)
             bridge.start_mission()
-            flight = bridge.monitor(timeout_s=timeout_s, on_event=on_flight, mission=mission)
-        breaches = flight.fence_breaches
+            flown = bridge.monitor(timeout_s=flight.timeout_s, on_event=on_flight, mission=mission)
+        breaches = flown.fence_breaches
         if sim is not None and not breaches:
             breaches = simulator_breaches(sim, sim.config.sysid)
     finally:
         if sim is not None:
             sim.stop()
-    return replace(flight_report(config, result, mission, upload, flight, breaches), fit=fit)
+    return replace(flight_report(config, result, mission, upload, flown, breaches), fit=fit)
 
 
 def flight_report(config: MissionConfig, result: PlanResult, mission: Mission, upload: UploadReport,

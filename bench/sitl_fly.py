@@ -26,7 +26,8 @@ import yaml  # noqa: E402
 
 from bcaca_mav.config import load_mission  # noqa: E402
 from bcaca_mav.link.monitor import StatusText  # noqa: E402
-from bcaca_mav.workflow import build_from_config, fly  # noqa: E402
+from bcaca_mav.link.options import LinkOptions  # noqa: E402
+from bcaca_mav.workflow import FlightOptions, build_from_config, fly  # noqa: E402
 
 ARDUPILOT_DIR = Path(os.environ.get("BCACA_ARDUPILOT_DIR", REPO.parent / "shared" / "ardupilot"))
 
@@ -48,9 +49,9 @@ def fly_one(path: Path, instance: int, speedup: float) -> str:
     events: list[tuple[float, object]] = []
     t0 = time.monotonic()
     try:
-        report = fly(config, connect_url=f"tcp:127.0.0.1:{5760 + 10 * instance}", verify=False, arm_timeout_s=120,
-                     timeout_s=400, on_flight=lambda e: events.append((time.monotonic(), e)), result=result,
-                     mission=mission)
+        report = fly(config, LinkOptions(connect_url=f"tcp:127.0.0.1:{5760 + 10 * instance}"),
+                     FlightOptions(verify=False, arm_timeout_s=120, timeout_s=400),
+                     on_flight=lambda e: events.append((time.monotonic(), e)), result=result, mission=mission)
     finally:
         os.kill(pid, signal.SIGTERM)
         time.sleep(1.0)

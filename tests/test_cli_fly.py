@@ -12,7 +12,7 @@ from bcaca_mav.config import load_mission
 from bcaca_mav.errors import ConfigError
 from bcaca_mav.link.bridge import UploadReport
 from bcaca_mav.link.monitor import FlightReport
-from bcaca_mav.workflow import FlyReport, build_from_config, fly, track_problem
+from bcaca_mav.workflow import FlightOptions, FlyReport, build_from_config, fly, track_problem
 from sim import Simulator, SimulatorConfig
 
 REPO = Path(__file__).resolve().parents[1]
@@ -102,7 +102,7 @@ def test_progress_bars_draw_on_a_terminal_and_stay_out_of_pipes() -> None:
 def test_the_simulators_own_range_errors_become_one_line() -> None:
     config = load_mission(MISSION)
     with pytest.raises(ConfigError, match="the bundled simulator: 0.01 <= speedup <= 10000"):
-        fly(config, speedup=20000)
+        fly(config, flight=FlightOptions(speedup=20000))
 
 
 def test_help_is_written_for_users(capsys: pytest.CaptureFixture[str]) -> None:

@@ -13,8 +13,9 @@ from bcaca_mav.cli import main
 from bcaca_mav.config import load_fleet, load_mission
 from bcaca_mav.errors import LinkError
 from bcaca_mav.fleet import DONE, NOTHING_SENT, PLAN, UPLOAD, FleetOptions, fly_fleet
+from bcaca_mav.link.options import LinkOptions
 from bcaca_mav.link.shared import SharedLink
-from bcaca_mav.workflow import build_from_config
+from bcaca_mav.workflow import FlightOptions, build_from_config
 from sim import Simulator, SimulatorConfig
 
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
@@ -24,7 +25,7 @@ PAIRS = [((0, 0), (19, 19)), ((19, 0), (0, 19)), ((10, 0), (10, 19)), ((0, 10), 
 # time in a track (the process stalled 0.7 s), and a track with a gap is not checked.
 # Simulated time at 20x: the flights take seconds, and the track still has no gap (start_simulator
 # raises the telemetry rate with the speed-up).
-FAST = {"speedup": 20.0, "workers": 1, "heartbeat_timeout_s": 5.0}
+FAST = {"flight": FlightOptions(speedup=20.0), "workers": 1, "link": LinkOptions(heartbeat_timeout_s=5.0)}
 
 
 def _fleet(tmp_path: Path, n: int, extra: list[dict] = ()) -> Path:
@@ -179,7 +180,8 @@ def test_a_fleet_that_does_not_match_the_vehicles_heard_is_refused_before_any_up
 ) -> None:
     path = _fleet(tmp_path, missions)
     with Simulator(SimulatorConfig(listen="udpin:127.0.0.1:0", vehicles=vehicles, ready_after_s=0.0)) as sim:
-        options = FleetOptions(connect_url=sim.connect_url, sysids=sysids, workers=1, heartbeat_timeout_s=3.0)
+        options = FleetOptions(link=LinkOptions(connect_url=sim.connect_url, heartbeat_timeout_s=3.0), sysids=sysids,
+                               workers=1)
         with pytest.raises(LinkError, match=message):
             fly_fleet(load_fleet(path), options)
         assert all(len(v.mission()) <= 1 for v in sim.vehicles())  # nothing was uploaded

@@ -319,13 +319,13 @@ def test_plane_items_take_off_along_the_runway_and_land_on_the_final_leg(name):
 
 @pytest.mark.parametrize("name", PLANE_MISSIONS + ("plane_field",))
 def test_the_simulated_plane_flies_the_predicted_track_within_a_cell(name):
-    from bcaca_mav.workflow import fly
+    from bcaca_mav.workflow import FlightOptions, fly
 
     config = load_mission(MISSIONS / f"{name}.yaml")
     # At 20x (fly's default) the telemetry still comes at its 4 Hz of simulated time
     # (start_simulator raises the wall rate with the speed-up); the obstacle check
     # joins the samples with straight lines, which cut a turn's inside.
-    report = fly(config, speedup=20.0)
+    report = fly(config, flight=FlightOptions(speedup=20.0))
     assert report.flight.mission_completed and report.flight.landed
     assert report.stayed_clear
     cmp = report.comparison
