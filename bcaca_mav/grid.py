@@ -3,8 +3,9 @@
 A `GridMap` holds an immutable numpy bool array ``free`` of shape (rows, cols),
 indexed (row, col), row 0 at the top; True means the cell can be flown through.
 
-Loaders: Moving AI ``.map``, a 0/1 text matrix, a gray image (PGM, or PNG with
-the ``plot`` extra), and rows given inline (strings or 0/1 lists).
+Loaders: Moving AI ``.map`` (and its ``.scen`` scenario lists), a 0/1 text
+matrix, a gray image (PGM, or PNG with the ``plot`` extra), and rows given
+inline (strings or 0/1 lists).
 """
 
 from __future__ import annotations
@@ -20,8 +21,11 @@ from bcaca_mav.textfile import read_text
 
 Cell = tuple[int, int]
 
-#: Moving AI terrain characters that can be traversed; everything else blocks.
-MOVINGAI_PASSABLE = frozenset(".G")
+#: Moving AI terrain characters that can be traversed, as the benchmark counts
+#: them: ground (``.``, ``G``) and swamp (``S``); trees (``T``), water (``W``)
+#: and out of bounds (``@``, ``O``) block. The published optimal lengths of the
+#: Warcraft III maps run through swamp.
+MOVINGAI_PASSABLE = frozenset(".GS")
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,6 +146,41 @@ def load_movingai(path: str | Path) -> GridMap:
             raise ConfigError(f"{path}:{i + 2 + j}: row has {len(row)} characters, header says width {width}")
     free = np.array([[ch in MOVINGAI_PASSABLE for ch in row] for row in body], dtype=bool)
     return GridMap(free, name=path.stem)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One Moving AI scenario: start and goal cells (row, col) on the named map,
+    and the published optimal length in cells (octile, no corner cutting, no
+    turn limit; rounded to 2 decimals in the files). bucket: the file's length
+    class (the optimal length // 4)."""
+
+    bucket: int
+    map_name: str
+    start: Cell
+    goal: Cell
+    optimal_length_cells: float
+
+
+def load_movingai_scenarios(path: str | Path) -> tuple[Scenario, ...]:
+    """Moving AI ``.scen`` (version 1): after the ``version`` line, one scenario a
+    line, whitespace separated: bucket, map, width, height, start x, start y,
+    goal x, goal y, optimal length; x is the column, y the row."""
+    path = Path(path)
+    out: list[Scenario] = []
+    for n, line in enumerate(read_text(path, "scenario").splitlines(), start=1):
+        fields = line.split()
+        if not fields or fields[0].lower() == "version":
+            continue
+        if len(fields) != 9:
+            raise ConfigError(f"{path}:{n}: expected 9 fields (bucket map width height sx sy gx gy length), got {len(fields)}")
+        try:
+            bucket, sx, sy, gx, gy = (int(fields[i]) for i in (0, 4, 5, 6, 7))
+            optimum = float(fields[8])
+        except ValueError:
+            raise ConfigError(f"{path}:{n}: bucket and coordinates must be whole numbers, the length a number") from None
+        out.append(Scenario(bucket, Path(fields[1]).name, (sy, sx), (gy, gx), optimum))
+    return tuple(out)
 
 
 def load_matrix(path: str | Path, *, one_is_free: bool = True) -> GridMap:

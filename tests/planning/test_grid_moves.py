@@ -34,8 +34,9 @@ def write_movingai(path, rows):
 
 
 def test_movingai_terrain_characters(tmp_path):
-    grid = load_movingai(write_movingai(tmp_path / "t.map", [".G@OTW", "......"]))
-    assert grid.free.tolist() == [[True, True, False, False, False, False], [True] * 6]
+    # As the benchmark counts them: ground and swamp passable; out of bounds, trees, water blocked.
+    grid = load_movingai(write_movingai(tmp_path / "t.map", [".G@OTWS", "......."]))
+    assert grid.free.tolist() == [[True, True, False, False, False, False, True], [True] * 7]
     assert grid.name == "t"
 
 
