@@ -36,9 +36,19 @@ alternatives and corrected by experience.
 
 An ant that reaches a dead end turns back along its own track to the last
 state with a live move (it is not lost: the paper's ants die there). An ant
-that comes back to a state of its own path drops the loop. It is lost after
-``max_moves`` moves (turning back counts), or when it is stuck with nowhere
-to turn back to.
+that comes back to a state of its own path drops the loop; one that comes
+back over its start (a start without heading) starts again from there. It
+never goes straight back to the cell it came from (a path that does is never
+the shortest; at the end of a corridor, that makes a dead end). Without a
+turn limit, an ant also marks the cell it stands on as expendable when its
+Moore neighbourhood shows that the colony can do without it (expendable.py).
+
+An ant is lost when it is stuck with nowhere to turn back to, or when its
+moves (turning back counts) run past a budget that follows what the colony
+has learned (budget_moves): the paper's 1000 (more on a large map), or 3
+moves per cell of the best length found, plus 4 for every state the ant is
+the first to set an estimate of and every cell it raises one by. A fixed
+``max_moves`` keeps the paper's kind of budget.
 
 The ants of a round fly one after the other, as in the paper's loop (steps
 5-6), each learning from the ones before; the walk is compiled with numba
@@ -58,6 +68,7 @@ import numpy as np
 
 from bcaca_mav.errors import ConfigError, NoPathError
 from bcaca_mav.grid import Cell, GridMap
+from bcaca_mav.planning.expendable import expendable_cell
 from bcaca_mav.planning.legroom import LegRoom, advance, arrives, octile, to_go_bound
 from bcaca_mav.planning.moves import (
     DIR_COL,
@@ -72,7 +83,7 @@ from bcaca_mav.planning.moves import (
     path_turns,
     path_violation,
 )
-from bcaca_mav.planning.params import ColonyParams, move_budget
+from bcaca_mav.planning.params import ColonyParams, move_budget_of
 from bcaca_mav.planning.result import PlanResult
 from bcaca_mav.planning.sector import sector_offsets
 from bcaca_mav.planning.shortcuts import improve_path
@@ -109,7 +120,8 @@ class Board:
     prediction sector of a candidate entered by move k (sector.py), which the
     ants sense where they fly (eqs. 7-8), not over the whole map;
     exponents: (a2, a3, d0) of the obstacle term; no_return: moves into the
-    start cell are not taken (a start without heading); legs: the room rules.
+    start cell are not taken (a start without heading); legs: the room rules;
+    prune: ants mark expendable cells (expendable.py; no turn limit only).
     """
 
     rows: int
@@ -127,6 +139,7 @@ class Board:
     goal_cell: int
     no_return: bool
     legs: LegRoom
+    prune: bool
 
 
 def board(grid: GridMap, start: Cell, goal: Cell, rules: MoveRules, params: ColonyParams) -> Board:
@@ -160,6 +173,8 @@ def board(grid: GridMap, start: Cell, goal: Cell, rules: MoveRules, params: Colo
         # start heading the vehicle may have to loop back over its start.
         no_return=rules.start_heading is None,
         legs=LegRoom.of(rules),
+        prune=params.expendable_cells and params.dead_ends and rules.max_turn_deg >= 180 and not rules.needs_room
+        and rules.goal_headings is None,
     )
 
 
@@ -190,7 +205,10 @@ class Memory:
     (cells,), the pheromone; sensed: float (cells * 8,), the obstacle term
     f2^a2 f3^a3 of move k from the cell once an ant sensed it (0: not yet; it
     is always > 0); start_dead: bool (1,), an ant on the start found no live
-    move (with the start's own rules: a proof that there is no path).
+    move (with the start's own rules: a proof that there is no path);
+    learned_states: float (2,), how many states' estimates the ants have set,
+    and the sum of the raises since, in cells (what the move budget grows with);
+    gone: bool (cells,), the cells an ant found expendable (expendable.py).
     """
 
     cell_learned: np.ndarray
@@ -201,6 +219,8 @@ class Memory:
     tau: np.ndarray
     sensed: np.ndarray
     start_dead: np.ndarray
+    learned_states: np.ndarray
+    gone: np.ndarray
 
     @classmethod
     def fresh(cls, grid: GridMap, goal: Cell) -> Memory:
@@ -214,6 +234,8 @@ class Memory:
             tau=np.ones(n),
             sensed=untouched_zeros(n * 8),
             start_dead=np.zeros(1, dtype=np.bool_),
+            learned_states=np.zeros(2),
+            gone=np.zeros(n, dtype=np.bool_),
         )
 
     def cell_to_go(self, shape: tuple[int, int], goal: Cell) -> np.ndarray:
@@ -283,12 +305,16 @@ def _fly(
     tau,
     sensed,
     start_dead,
+    gone,
+    prune,
     rng,
     ants,
     start_state,
     goal_cell,
     no_return,
-    max_moves,
+    budget,
+    learned,
+    best_known,
     learn,
     dead_ends,
     backtrack,
@@ -300,40 +326,63 @@ def _fly(
     tag0,
     paths,
     slacks,
-    path_len,
-    length,
     trail,
-    trail_len,
-    arrived,
+    out,
+    regs,
 ):  # pragma: no cover - compiled
     """Fly the ``ants`` ants of one round one after the other, drawing from
-    the numpy Generator rng (numba advances its state). Writes per ant a:
-    paths[a, :path_len[a]] the states of its path (loops and dead branches
-    dropped), slacks[a, :path_len[a]] the leg slack at each (legroom.py),
-    length[a] its length, trail[a, :trail_len[a]] every cell it flew over,
-    arrived[a]. stamp/where: scratch (states,), which ant last put a state on
-    its path and where; tag0 keeps tags unique across rounds."""
+    the numpy Generator rng (numba advances its state).
+
+    Row 0 of paths, slacks and trail is the flying ant's: paths[0] the states
+    of its path (loops and dead branches dropped), slacks[0] the leg slack at
+    each (legroom.py), trail[0] every cell it flew over. Row 1 of paths keeps
+    the round's shortest arrived path (out[0] states long, best_known[1] its
+    length), row 1 of trail the first lost ant's trail (out[1] cells); out[2]
+    counts the ants lost. An ant is lost after budget_moves(budget, learned,
+    best) moves (turning back counts), or stuck with nowhere to turn back to.
+
+    When a row is full, the flying ant's registers go to regs (ant, state,
+    depth, moves, learned[0] + learned[1] when it took off) and it returns with out[3] = 1; the caller widens the rows
+    and calls again, and the ant flies on. stamp/where: scratch (states,),
+    which ant last put a state on its path and where; tag0 keeps tags unique
+    across rounds. learned: the states whose estimate the colony has set, and
+    the sum of what it has raised them by since (in cells)."""
     inf = np.inf
     goal_row, goal_col = goal_cell // cols, goal_cell % cols
     start_cell = start_state // 9
     value = np.empty(8)
     weight = np.empty(8)
     after = np.empty(8)
-    for a in range(ants):
+    # The move that goes straight back, per heading (none before the first move).
+    reverse = np.array([4, 5, 6, 7, 0, 1, 2, 3, -1])
+    width = paths.shape[1]
+    first = int(regs[0]) if out[3] == 1 else 0
+    for a in range(first, ants):
         tag = tag0 + a + 1
-        state = start_state
-        depth = 0
-        paths[a, 0] = state
-        slacks[a, 0] = -start_room
-        stamp[state] = tag
-        where[state] = 0
-        trail[a, 0] = state // 9
-        t = 0
-        arrived[a] = False
-        while t < max_moves:
+        arrived = False
+        if out[3] == 1:
+            state, depth, t, known_before = int(regs[1]), int(regs[2]), int(regs[3]), regs[4]
+            out[3] = 0
+        else:
+            known_before = learned[0] + learned[1]
+            state = start_state
+            depth = 0
+            paths[0, 0] = state
+            slacks[0, 0] = -start_room
+            stamp[state] = tag
+            where[state] = 0
+            trail[0, 0] = state // 9
+            t = 0
+        while t < budget_moves(budget, learned[0] + learned[1] - known_before, min(best_known[0], best_known[1])):
+            if t + 2 >= width:
+                regs[0], regs[1], regs[2], regs[3], regs[4] = a, state, depth, t, known_before
+                out[3] = 1
+                return
             cell = state // 9
             h = state % 9
-            slack = slacks[a, depth]
+            if prune and not gone[cell] and expendable_cell(cell, cols, b_moves, offset, gone, start_cell, goal_cell):
+                gone[cell] = True
+            slack = slacks[0, depth]
             at_start = depth == 0
             r0, c0 = cell // cols, cell % cols
             best = inf  # over the moves the room rules allow now
@@ -343,8 +392,32 @@ def _fly(
                 value[k] = inf
                 if not (b_moves[cell, k] and turn_ok[h, k]):
                     continue
+                if k == reverse[h] and state != start_state:
+                    # Straight back to the cell it came from: a path with that
+                    # in it is never the shortest (dropping the two moves keeps
+                    # every rule), so an ant does not; where the corridor ends,
+                    # it is a dead end, and the ant turns back along its track.
+                    continue
                 nc = cell + offset[k]
+                if gone[nc]:
+                    continue  # expendable (expendable.py): never entered again
                 if no_return and nc == start_cell:
+                    if not plain_goal:
+                        continue
+                    # Back over the start: the ant's path is cut back to the
+                    # start (its loop dropped), where any first move is allowed.
+                    # The way out of a pocket that only opens through the start.
+                    known = state_to_go[start_state]
+                    if cell_learned[nc] > known:
+                        known = cell_learned[nc]
+                    u = step[k] + max(known, octile(start_cell // cols - goal_row, start_cell % cols - goal_col))
+                    if u < relaxed:
+                        relaxed = u
+                    if u < inf and dead[start_state] <= 0.0:
+                        value[k] = u
+                        after[k] = slacks[0, 0]
+                        if u < best:
+                            best = u
                     continue
                 ok, ns = advance(h, slack, at_start, k, room, start_room, cap, step)
                 if nc == goal_cell and goal_ok[k]:
@@ -384,11 +457,11 @@ def _fly(
                 # The goal is a neighbour: f1 = 1/dist is infinite there.
                 t += 1
                 depth += 1
-                paths[a, depth] = goal_cell * 9 + k_goal
+                paths[0, depth] = goal_cell * 9 + k_goal
                 ok, ns = advance(h, slack, at_start, k_goal, room, start_room, cap, step)
-                slacks[a, depth] = ns
-                trail[a, t] = goal_cell
-                arrived[a] = True
+                slacks[0, depth] = ns
+                trail[0, t] = goal_cell
+                arrived = True
                 break
             if learn:
                 # The cell's bound without the turn limit: any heading may
@@ -397,7 +470,7 @@ def _fly(
                 for k in range(8):
                     if b_moves[cell, k]:
                         nc = cell + offset[k]
-                        if no_return and nc == start_cell:
+                        if gone[nc] or (no_return and nc == start_cell):
                             continue
                         if nc == goal_cell:
                             v = 0.0
@@ -410,6 +483,10 @@ def _fly(
                 if cell_bound > cell_learned[cell]:
                     cell_learned[cell] = cell_bound
                 if relaxed > state_to_go[state] and (relaxed < inf or dead_ends):
+                    if state_to_go[state] == 0.0:
+                        learned[0] += 1.0
+                    elif relaxed < inf:
+                        learned[1] += relaxed - state_to_go[state]
                     state_to_go[state] = relaxed
                 if state_to_go[state] + 1e-12 < best < inf:
                     # The room rules forbid the best relaxed move here: what the
@@ -423,6 +500,8 @@ def _fly(
                             mark_slack[state] = mark
                             mark_value[state] = best
             elif relaxed == inf and dead_ends:
+                if state_to_go[state] == 0.0:
+                    learned[0] += 1.0
                 state_to_go[state] = inf
             if best == inf:
                 if dead_ends:
@@ -439,9 +518,9 @@ def _fly(
                 if backtrack and depth > 0:
                     # Turn back along the own track; the dead branch leaves the path.
                     depth -= 1
-                    state = paths[a, depth]
+                    state = paths[0, depth]
                     t += 1
-                    trail[a, t] = state // 9
+                    trail[0, t] = state // 9
                     continue
                 break
             total = 0.0
@@ -498,25 +577,56 @@ def _fly(
             nxt = (cell + offset[pick]) * 9 + pick
             ns = after[pick]
             t += 1
-            trail[a, t] = nxt // 9
+            trail[0, t] = nxt // 9
+            if no_return and nxt // 9 == start_cell:
+                depth = 0
+                state = start_state
+                continue
             w = where[nxt]
             # A loop is cut only back to a visit with at least this slack, so
             # that every move after it keeps the room rules (legroom.py).
-            if loop_erasure and stamp[nxt] == tag and w <= depth and paths[a, w] == nxt and slacks[a, w] >= ns - 1e-12:
+            if loop_erasure and stamp[nxt] == tag and w <= depth and paths[0, w] == nxt and slacks[0, w] >= ns - 1e-12:
                 depth = w
             else:
                 depth += 1
-                paths[a, depth] = nxt
-                slacks[a, depth] = ns
+                paths[0, depth] = nxt
+                slacks[0, depth] = ns
                 stamp[nxt] = tag
                 where[nxt] = depth
             state = nxt
-        path_len[a] = depth + 1
-        trail_len[a] = t + 1
-        total = 0.0
-        for i in range(1, depth + 1):
-            total += step[paths[a, i] % 9]
-        length[a] = total
+        if arrived:
+            total = 0.0
+            for i in range(1, depth + 1):
+                total += step[paths[0, i] % 9]
+            if total < best_known[1]:
+                best_known[1] = total
+                out[0] = depth + 1
+                paths[1, : depth + 1] = paths[0, : depth + 1]
+        else:
+            if out[2] == 0:
+                out[1] = t + 1
+                trail[1, : t + 1] = trail[0, : t + 1]
+            out[2] += 1
+
+
+@numba.njit(cache=True)
+def budget_moves(budget, learned_by_ant, best_length):  # pragma: no cover - compiled
+    """An ant's move budget: budget = (fixed, base, per best cell, per learned, cap).
+    A fixed budget (> 0) is kept. Else it follows what the colony has learned:
+    base moves (the paper's 1000, or more on a large map), or per_best moves
+    per cell of the best length found once an ant has arrived, and per_learned
+    more for each state the ant is the first to set an estimate of and each
+    cell it raises an estimate by. LRTA*'s ant makes progress to the goal or
+    raises an estimate on every move, so one that keeps learning is never
+    stopped; one wandering over ground the colony knows is, after the base or
+    the best path's budget. Where the goal cannot be reached the estimates rise
+    without end, so the budget stops at the cap, longer than any route."""
+    if budget[0] > 0:
+        return int(budget[0])
+    grown = budget[1]
+    if best_length < np.inf and budget[2] * best_length > grown:
+        grown = budget[2] * best_length
+    return int(min(grown + budget[3] * learned_by_ant, budget[4]))
 
 
 @dataclass(frozen=True)
@@ -538,78 +648,93 @@ def fly_round(
     rng: np.random.Generator,
     round_index: int,
     scratch: tuple[np.ndarray, np.ndarray],
+    best_length: float = math.inf,
 ) -> Round:
-    m, t_max = params.ants, move_budget(params, (b.rows, b.cols))
-    paths = np.empty((m, t_max + 1), dtype=np.int64)
-    trail = np.empty((m, t_max + 1), dtype=np.int64)
-    path_len = np.empty(m, dtype=np.int64)
-    length = np.empty(m)
-    trail_len = np.empty(m, dtype=np.int64)
-    arrived = np.empty(m, dtype=np.bool_)
-    slacks = np.empty((m, t_max + 1))
+    """The ants of one round; best_length: the best length of the rounds before."""
+    m = params.ants
+    budget = move_budget_of(params, (b.rows, b.cols), int(b.free.sum()))
+    width = int(budget[0] or budget[1]) + 2
+    paths = np.empty((2, width), dtype=np.int64)
+    trail = np.empty((2, width), dtype=np.int64)
+    slacks = np.empty((1, width))
+    out = np.zeros(4, dtype=np.int64)
+    regs = np.zeros(5)
+    best_known = np.array([best_length, math.inf])
     stamp, where = scratch
     legs = b.legs
     a2, a3, d0 = b.exponents
-    _fly(
-        b.moves,
-        b.turn_ok,
-        b.offset,
-        STEP_LENGTH,
-        b.free,
-        b.rows,
-        b.cols,
-        b.sector_row,
-        b.sector_col,
-        b.sector_dist,
-        b.sector_size,
-        a2,
-        a3,
-        d0,
-        legs.room,
-        legs.start_room,
-        legs.goal_room,
-        legs.cap,
-        legs.goal_ok,
-        legs.offset,
-        legs.approach,
-        legs.plain_goal,
-        memory.cell_learned,
-        memory.state_to_go,
-        memory.dead,
-        memory.mark_slack,
-        memory.mark_value,
-        memory.tau,
-        memory.sensed,
-        memory.start_dead,
-        rng,
-        m,
-        b.start_state,
-        b.goal_cell,
-        b.no_return,
-        t_max,
-        params.learn,
-        params.dead_ends,
-        params.backtrack,
-        params.sample,
-        params.loop_erasure,
-        params.alphas[0] / params.goal_temperature_cells,
-        stamp,
-        where,
-        round_index * m,
-        paths,
-        slacks,
-        path_len,
-        length,
-        trail,
-        trail_len,
-        arrived,
-    )
-    lost = np.flatnonzero(~arrived)
-    trapped = trail[lost[0], : trail_len[lost[0]]].copy() if lost.size else None
-    if not arrived.any():
-        return Round(best=None, best_length=math.inf, lost=int(lost.size), trapped=trapped)
-    a = int(np.flatnonzero(arrived)[np.argmin(length[arrived])])
-    return Round(best=paths[a, : path_len[a]] // 9, best_length=float(length[a]), lost=int(lost.size), trapped=trapped)
+    while True:
+        _fly(
+            b.moves,
+            b.turn_ok,
+            b.offset,
+            STEP_LENGTH,
+            b.free,
+            b.rows,
+            b.cols,
+            b.sector_row,
+            b.sector_col,
+            b.sector_dist,
+            b.sector_size,
+            a2,
+            a3,
+            d0,
+            legs.room,
+            legs.start_room,
+            legs.goal_room,
+            legs.cap,
+            legs.goal_ok,
+            legs.offset,
+            legs.approach,
+            legs.plain_goal,
+            memory.cell_learned,
+            memory.state_to_go,
+            memory.dead,
+            memory.mark_slack,
+            memory.mark_value,
+            memory.tau,
+            memory.sensed,
+            memory.start_dead,
+            memory.gone,
+            b.prune,
+            rng,
+            m,
+            b.start_state,
+            b.goal_cell,
+            b.no_return,
+            budget,
+            memory.learned_states,
+            best_known,
+            params.learn,
+            params.dead_ends,
+            params.backtrack,
+            params.sample,
+            params.loop_erasure,
+            params.alphas[0] / params.goal_temperature_cells,
+            stamp,
+            where,
+            round_index * m,
+            paths,
+            slacks,
+            trail,
+            out,
+            regs,
+        )
+        if out[3] == 0:
+            break
+        # An ant's row is full: wider rows, and it flies on.
+        paths, trail, slacks = (_wider_rows(x) for x in (paths, trail, slacks))
+    lost = int(out[2])
+    trapped = trail[1, : out[1]].copy() if lost else None
+    if not math.isfinite(best_known[1]):
+        return Round(best=None, best_length=math.inf, lost=lost, trapped=trapped)
+    return Round(best=paths[1, : out[0]] // 9, best_length=float(best_known[1]), lost=lost, trapped=trapped)
+
+
+def _wider_rows(rows: np.ndarray) -> np.ndarray:
+    wider = np.empty((rows.shape[0], 2 * rows.shape[1]), dtype=rows.dtype)
+    wider[:, : rows.shape[1]] = rows
+    return wider
 
 
 def update_pheromone(tau: np.ndarray, params: ColonyParams, paths: list[tuple[np.ndarray, float]], best_length: float) -> None:
@@ -685,7 +810,7 @@ def plan_bcaca(
     best_per_round: list[float] = []
     trapped = None
     for i in range(params.rounds):
-        outcome = fly_round(b, memory, params, rng, i, scratch)
+        outcome = fly_round(b, memory, params, rng, i, scratch, best_length)
         round_best = None
         if outcome.best is not None:
             round_best = (outcome.best, outcome.best_length)

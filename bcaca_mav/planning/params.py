@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 
 @dataclass(frozen=True)
 class PaperSetting:
@@ -34,10 +36,36 @@ MOVES_PER_SIDE_CELL = 5
 
 
 def move_budget(params: PaperSetting, shape: tuple[int, int]) -> int:
-    """An ant's move budget on a map of ``shape`` (see PaperSetting.max_moves)."""
+    """An ant's move budget on a map of ``shape`` (see PaperSetting.max_moves),
+    for the colonies of bcaca.py."""
     if params.max_moves is not None:
         return params.max_moves
     return max(PAPER_MAX_MOVES, MOVES_PER_SIDE_CELL * max(shape))
+
+
+#: The default colony's budget (colony.py), where max_moves is not given: once
+#: an ant has arrived, this many moves per cell of the best length found (or
+#: move_budget's, where more) ...
+MOVES_PER_BEST_CELL = 3.0
+#: ... plus this many for each state the ant is the first to set an estimate
+#: of (a depth-first walk with turning back makes about two moves per state).
+MOVES_PER_LEARNED_STATE = 4.0
+#: ... up to this many moves per (cell, heading) state of the map's free cells.
+MOVES_PER_STATE_CAP = 2.0
+
+
+def move_budget_of(params: PaperSetting, shape: tuple[int, int], free_cells: int) -> np.ndarray:
+    """float (5,): the default colony's budget as colony.budget_moves reads it:
+    (max_moves or 0, the least budget, moves per best cell, moves per state the
+    ant learns first or cell it raises an estimate by, the cap). With max_moves
+    given, that fixed budget; else a budget that grows with what the colony has
+    learned, never below move_budget's, up to MOVES_PER_STATE_CAP moves per
+    (cell, heading) state of the free cells: a route has at most one move per state."""
+    if params.max_moves is not None:
+        return np.array([float(params.max_moves), 0.0, 0.0, 0.0, float(params.max_moves)])
+    base = float(move_budget(params, shape))
+    cap = max(base, MOVES_PER_STATE_CAP * 9.0 * free_cells)
+    return np.array([0.0, base, MOVES_PER_BEST_CELL, MOVES_PER_LEARNED_STATE, cap])
 
 
 @dataclass(frozen=True)
@@ -90,6 +118,9 @@ class ColonyParams(PaperSetting):
     drops the loop from its path.
     local_search: the final path takes shortcuts between cells of the ants'
     own best paths (line of sight over free cells, under the move rules).
+    expendable_cells: without a turn limit, an ant that stands on a cell its
+    Moore neighbourhood shows the colony can do without (expendable.py) marks
+    it, and no ant enters it again.
     goal_temperature_cells: width of the goal term, in cells of detour.
     """
 
@@ -99,4 +130,5 @@ class ColonyParams(PaperSetting):
     sample: bool = False
     pheromone_bounds: bool = True
     loop_erasure: bool = True
+    expendable_cells: bool = True
     goal_temperature_cells: float = 1 / 6

@@ -324,7 +324,10 @@ def test_what_the_colony_learns_is_never_wrong(problem):
         for k, (dr, dc) in enumerate(DIRECTIONS):
             if 0 <= start[0] - dr < grid.rows and 0 <= start[1] - dc < grid.cols:
                 mask[start[0] - dr, start[1] - dc, k] = False
-    truth = exact_module.cost_to_go(grid, goal, rules, mask)
+    # Nor do the ants go straight back where they came from (never part of a
+    # shortest path): with no turn limit their graph is that of a 135-degree one.
+    ants_rules = dataclasses.replace(rules, max_turn_deg=135) if rules.max_turn_deg == 180 else rules
+    truth = exact_module.cost_to_go(grid, goal, ants_rules, mask)
     true_state = truth[:, :, :8].reshape(-1)
     cell_to_go = memory.cell_to_go(grid.shape, goal)
     learned = np.maximum(memory.state_to_go.reshape(-1, 9)[:, :8].reshape(-1), np.repeat(cell_to_go, 8))
@@ -469,3 +472,23 @@ def test_the_move_budget_grows_with_the_map_so_a_long_path_fits():
     assert not plan_bcaca(grid, start, goal, MoveRules(), small, np.random.default_rng(0)).success
     result = plan_bcaca(grid, start, goal, MoveRules(), ColonyParams(ants=3, rounds=1), np.random.default_rng(0))
     assert result.success and result.length_cells == pytest.approx(1299.0)
+
+
+def test_the_move_budget_follows_what_the_colony_learns_so_a_winding_route_is_found():
+    # 30 corridors of 60 cells: a route of about 1800 moves, past the paper's
+    # 1000 (which the map's side, 59, does not raise). With that fixed budget
+    # every ant is lost; the default budget grows as the ants learn.
+    free = np.zeros((59, 60), dtype=bool)
+    free[::2] = True
+    for i in range(29):
+        free[2 * i + 1, 59 if i % 2 == 0 else 0] = True
+    grid = GridMap(free)
+    start, goal = (0, 0), (58, 0)
+    rules = MoveRules(max_turn_deg=180)
+    optimum = exact_module.shortest_path(grid, start, goal, rules)[1]
+    assert optimum > 1000
+    fixed = ColonyParams(ants=5, rounds=2, max_moves=1000)
+    assert not plan_bcaca(grid, start, goal, rules, fixed, np.random.default_rng(0)).success
+    result = plan_bcaca(grid, start, goal, rules, ColonyParams(ants=5, rounds=2), np.random.default_rng(0))
+    assert result.success and result.ants_lost == 0, picture(grid, start, goal, result)
+    assert result.length_cells == pytest.approx(optimum)
