@@ -756,6 +756,14 @@ def start_is_dead(b: Board, memory: Memory) -> bool:
     return bool(memory.start_dead[0]) or not math.isfinite(memory.state_to_go[b.start_state])
 
 
+def _shorter_or_straighter(path: list[Cell], than: list[Cell], rules: MoveRules) -> bool:
+    """Shorter, or as long with fewer turns."""
+    a, b = path_length(path), path_length(than)
+    if a < b - 1e-9:
+        return True
+    return a < b + 1e-9 and path_turns(path, rules.start_heading)[0] < path_turns(than, rules.start_heading)[0]
+
+
 def _check(params: ColonyParams) -> None:
     if params.ants < 1 or params.rounds < 1 or (params.max_moves is not None and params.max_moves < 1):
         raise ConfigError(
@@ -867,7 +875,7 @@ def plan_bcaca(
         for candidate in sorted(distinct.values(), key=lambda c: lengths[c.tobytes()])[:SHORTCUT_CANDIDATES]:
             cells = [(int(c) // cols, int(c) % cols) for c in candidate]
             better = improve_path(grid, cells, rules, rule_mask, b.turn_ok)
-            if path_length(better) < path_length(final) - 1e-9:
+            if _shorter_or_straighter(better, final, rules):
                 final = better
     # The rules are checked again as a whole, so that a rule moves.py gains
     # later cannot slip through the walk or the shortcuts.

@@ -16,6 +16,12 @@ with the goal's room and an allowed heading.
 
 Greedy, farthest j first, a few passes. No search over the map: only cells on
 straight lines between cells the ants flew over are looked at.
+
+The same connections also straighten the path: where the part between p_i
+and p_j already has the octile length, a connection with the diagonal moves
+first or last (one turn at most) replaces it when the path has fewer turns
+with it, counting those where it joins the path (the farthest
+STRAIGHTEN_TRIES such p_j are tried for each p_i).
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ _DIR_INDEX = np.full(9, -1, dtype=np.int64)
 for _k, (_dr, _dc) in enumerate(DIRECTIONS):
     _DIR_INDEX[(_dr + 1) * 3 + (_dc + 1)] = _k
 _PASSES = 4
+STRAIGHTEN_TRIES = 16
 
 
 @numba.njit(cache=True)
@@ -80,6 +87,20 @@ def _path_slack(
 
 
 @numba.njit(cache=True)
+def _turns_of(h_in, seg, m, h_out):  # pragma: no cover - compiled
+    """Heading changes along h_in, seg[:m], h_out (NO_HEADING ends do not count)."""
+    turns = 0
+    h = h_in
+    for s in range(m):
+        if h != NO_HEADING and seg[s] != h:
+            turns += 1
+        h = seg[s]
+    if h_out != NO_HEADING and h != NO_HEADING and h_out != h:
+        turns += 1
+    return turns
+
+
+@numba.njit(cache=True)
 def _shortcut_pass(
     path, h0, cols, moves, turn_ok, offset, step, dir_index, room, start_room, goal_room, cap, goal_ok
 ):  # pragma: no cover - compiled
@@ -104,23 +125,32 @@ def _shortcut_pass(
     while i < n - 1:
         r0, c0 = path[i] // cols, path[i] % cols
         taken = False
+        tries = 0
         for j in range(n - 1, i + 1, -1):
             r1, c1 = path[j] // cols, path[j] % cols
             adr, adc = abs(r1 - r0), abs(c1 - c0)
             octile = max(adr, adc) + (SQRT2 - 1.0) * min(adr, adc)
-            if octile >= prefix[j] - prefix[i] - 1e-9:
-                continue
+            m = max(adr, adc)
+            n_diag = min(adr, adc)
+            straighten = octile >= prefix[j] - prefix[i] - 1e-9
+            old_turns = 0
+            if straighten:
+                # As long already: only a connection with fewer turns will do.
+                if tries == STRAIGHTEN_TRIES or n_diag == 0 or n_diag == m:
+                    continue
+                tries += 1
+                old_turns = _turns_of(h_in, heading[i:j], j - i, heading[j] if j < n - 1 else NO_HEADING)
             dr, dc = r1 - r0, c1 - c0
             sr = (dr > 0) - (dr < 0)
             sc = (dc > 0) - (dc < 0)
-            m = max(adr, adc)
-            n_diag = min(adr, adc)
             diag = dir_index[(sr + 1) * 3 + (sc + 1)]
             straight = dir_index[(sr + 1) * 3 + 1] if adr > adc else dir_index[4 + sc]
             for variant in range(3):
                 if n_diag == 0 or n_diag == m:
                     if variant > 0:
                         break  # one straight line: the variants are the same
+                if straighten and variant == 0:
+                    continue
                 ok = True
                 h = h_in
                 sl = s_in
@@ -137,6 +167,8 @@ def _shortcut_pass(
                     cell += offset[k]
                     h = k
                 if not ok:
+                    continue
+                if straighten and _turns_of(h_in, seg, m, heading[j] if j < n - 1 else NO_HEADING) >= old_turns:
                     continue
                 # The rest of the path from p_j, until it is back in a state the
                 # old path had with no more slack (from there on it keeps the rules).
@@ -183,7 +215,8 @@ def _shortcut_pass(
 def improve_path(
     grid: GridMap, path: Sequence[Cell], rules: MoveRules, mask: np.ndarray | None = None, turn_ok: np.ndarray | None = None
 ) -> list[Cell]:
-    """The path with shortcuts and without loops, never longer, from the same
+    """The path with shortcuts and without loops, never longer, and
+    straightened where that saves turns, from the same
     start to the same goal and keeping the move rules, room rules included;
     the path itself when there is nothing to gain or it breaks a rule. ``mask``: move_mask(grid, rules) and
     ``turn_ok``: allowed_turns(rules), if at hand."""
