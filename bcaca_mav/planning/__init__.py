@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 
 import numpy as np
@@ -19,19 +20,30 @@ from bcaca_mav.planning.result import PlanResult
 Planner = Callable[[GridMap, Cell, Cell, MoveRules, object, np.random.Generator], PlanResult]
 
 
-def planners() -> dict[str, Planner]:
-    from bcaca_mav.planning.aca import plan_aca
-    from bcaca_mav.planning.bcaca import plan_bcaca_guided, plan_bcaca_paper
-    from bcaca_mav.planning.colony import plan_bcaca
-    from bcaca_mav.planning.exact import plan_exact
+#: name -> (module, function): each planner is imported when it is asked for,
+#: so that a plan loads the code (and the compiled kernels) of its planner only.
+_ENTRY_POINTS = {
+    "bcaca": ("bcaca_mav.planning.colony", "plan_bcaca"),
+    "bcaca-guided": ("bcaca_mav.planning.bcaca", "plan_bcaca_guided"),
+    "bcaca-paper": ("bcaca_mav.planning.bcaca", "plan_bcaca_paper"),
+    "aca": ("bcaca_mav.planning.aca", "plan_aca"),
+    "exact": ("bcaca_mav.planning.exact", "plan_exact"),
+}
 
-    return {"bcaca": plan_bcaca, "bcaca-guided": plan_bcaca_guided, "bcaca-paper": plan_bcaca_paper,
-            "aca": plan_aca, "exact": plan_exact}
+
+def planner(name: str) -> Planner:
+    """The planner of that name (KeyError for an unknown one), imported on demand."""
+    module, function = _ENTRY_POINTS[name]
+    return getattr(importlib.import_module(module), function)
+
+
+def planners() -> dict[str, Planner]:
+    return {name: planner(name) for name in _ENTRY_POINTS}
 
 
 def plan(name: str, grid: GridMap, start: Cell, goal: Cell, rules: MoveRules,
          params: object, rng: np.random.Generator) -> PlanResult:
-    return planners()[name](grid, start, goal, rules, params, rng)
+    return planner(name)(grid, start, goal, rules, params, rng)
 
 
-__all__ = ["MoveRules", "PlanResult", "plan", "planners"]
+__all__ = ["MoveRules", "PlanResult", "plan", "planner", "planners"]

@@ -16,16 +16,9 @@ DATA = REPO / "tests" / "data" / "maps"
 MISSIONS = sorted((REPO / "missions").glob("*.yaml"))
 BUNDLED_MAPS = REPO / "missions" / "maps"
 
-# Every planner the package must have, with its entry point. A planner whose
-# module is missing or fails to import fails the tests (it is never skipped).
-ENTRY_POINTS = {
-    "bcaca": ("bcaca_mav.planning.colony", "plan_bcaca"),
-    "bcaca-guided": ("bcaca_mav.planning.bcaca", "plan_bcaca_guided"),
-    "bcaca-paper": ("bcaca_mav.planning.bcaca", "plan_bcaca_paper"),
-    "aca": ("bcaca_mav.planning.aca", "plan_aca"),
-    "exact": ("bcaca_mav.planning.exact", "plan_exact"),
-}
-
+# Every planner the package must have. A planner whose module is missing or
+# fails to import fails the tests (it is never skipped).
+PLANNER_NAMES = sorted(("bcaca", "bcaca-guided", "bcaca-paper", "aca", "exact"))
 
 def available_planners() -> dict:
     """bcaca_mav.planning.planners(): raises when a planner module does not import."""
@@ -33,8 +26,6 @@ def available_planners() -> dict:
 
     return planners()
 
-
-PLANNER_NAMES = sorted(ENTRY_POINTS)
 
 
 def small_params(name: str, ants: int = 6, rounds: int = 3):
