@@ -33,6 +33,7 @@ from bcaca_mav.planning.moves import (
     allowed_turns,
     move_mask,
     path_length,
+    path_turns,
     path_violation,
 )
 from bcaca_mav.planning.params import ColonyParams, move_budget
@@ -492,3 +493,25 @@ def test_the_move_budget_follows_what_the_colony_learns_so_a_winding_route_is_fo
     result = plan_bcaca(grid, start, goal, rules, ColonyParams(ants=5, rounds=2), np.random.default_rng(0))
     assert result.success and result.ants_lost == 0, picture(grid, start, goal, result)
     assert result.length_cells == pytest.approx(optimum)
+
+
+def test_straightening_makes_the_same_moves_in_fewer_legs():
+    # A staircase of E and SE moves in open space: the same moves, one leg each.
+    grid = GridMap(np.ones((6, 12), dtype=bool))
+    stairs = [(0, 0), (0, 1), (1, 2), (1, 3), (2, 4), (2, 5), (3, 6), (3, 7), (4, 8), (4, 9)]
+    rules = MoveRules(max_turn_deg=90)
+    straight = improve_path(grid, stairs, rules)
+    assert path_length(straight) == pytest.approx(path_length(stairs))
+    assert straight[0] == stairs[0] and straight[-1] == stairs[-1]
+    assert path_violation(grid, straight, rules) is None
+    assert path_turns(straight, None)[0] == 1 < path_turns(stairs, None)[0]
+
+
+@pytest.mark.parametrize("path", MISSIONS, ids=lambda p: p.stem)
+def test_on_the_bundled_missions_the_colony_turns_no_more_than_exact_where_as_long(path):
+    cfg = load_mission(path)
+    exact = exact_module.plan_exact(cfg.grid, cfg.start, cfg.goal, cfg.rules)
+    for seed in range(3):
+        result = plan_bcaca(cfg.grid, cfg.start, cfg.goal, cfg.rules, ColonyParams(), np.random.default_rng(seed))
+        if abs(result.length_cells - exact.length_cells) < 1e-9:
+            assert result.turns <= exact.turns, picture(cfg.grid, cfg.start, cfg.goal, result)
