@@ -34,6 +34,8 @@ from bcaca_mav.planning.exact_kernel import (
     backward_costs,
     cell_costs,
     cell_costs_from,
+    cell_costs_until,
+    incoming_moves,
     leg_heuristic,
     leg_runs,
 )
@@ -70,6 +72,12 @@ def _packed_moves(grid: GridMap, corner_cutting: bool, clearance_cells: float) -
     """The map's moves, built once per map and rule set: repeated queries on
     one map (a benchmark, a mission planned again) skip it."""
     return _pack(move_mask(grid, MoveRules(corner_cutting=corner_cutting, clearance_cells=clearance_cells)))
+
+
+@functools.lru_cache(maxsize=8)
+def _incoming(grid: GridMap, corner_cutting: bool, clearance_cells: float) -> np.ndarray:
+    """The moves into each cell (exact_kernel.incoming_moves), once per map and rule set."""
+    return incoming_moves(_packed_moves(grid, corner_cutting, clearance_cells), grid.rows, grid.cols)
 
 
 @dataclass(frozen=True, eq=False)
@@ -275,15 +283,19 @@ def shortest_path(
     # backward pass over the cells. Far closer than the octile distance on a
     # cluttered map (a tenth to a hundredth of the states touched), and it
     # prunes every cell the goal cannot be reached from at all.
-    to_go = cell_costs(moves, grid.rows, cols, goal_id)
     plain = (np.empty(0), np.empty(0, dtype=np.uint8), np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64))
+    floor = math.inf
     if not t.to_turn.size:
+        # Without room rules the pass stops at the start: A* goes no farther
+        # from the goal than the start is (exact_kernel.cell_costs_until).
+        incoming = _incoming(grid, rules.corner_cutting, rules.clearance_cells) if mask is None else incoming_moves(
+            moves, grid.rows, cols)
+        to_go, floor = cell_costs_until(incoming, cols, goal_id, start[0] * cols + start[1])
         budget = -1
-    elif plain_states is None:
-        budget = max(PLAIN_MIN_STATES, int(PLAIN_STATES_PER_CELL * grid.rows * cols))
     else:
-        budget = plain_states
-    states, length, _, _ = search(to_go, plain, budget)
+        to_go = cell_costs(moves, grid.rows, cols, goal_id)
+        budget = max(PLAIN_MIN_STATES, int(PLAIN_STATES_PER_CELL * grid.rows * cols)) if plain_states is None else plain_states
+    states, length, _, _ = search(to_go, plain, budget, floor)
     if length < 0:
         states, length = _search_with_legs(search, t, moves, grid.rows, cols, start, goal_id)
     if states.size == 0:

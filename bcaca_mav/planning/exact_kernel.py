@@ -119,6 +119,7 @@ def astar(
     to_go: np.ndarray,
     legs: tuple,
     max_touched: int,
+    to_go_floor: float = np.inf,
 ):
     """A* from ``start_state`` to any state on ``goal_cell`` whose (head, cls)
     ``goal_ok`` accepts.
@@ -131,7 +132,8 @@ def astar(
     does, and more (-1 pads): a state is not pushed nor expanded when one of
     those was reached at no greater length, which keeps the search exact.
     to_go: per cell, a heuristic that is consistent under every allowed move,
-    inf where the goal cannot be reached. legs: (relaxed, runs, to_turn,
+    inf where the goal cannot be reached; where it is to_go_floor or more, the
+    heuristic is max(octile distance, to_go_floor) (cell_costs_until). legs: (relaxed, runs, to_turn,
     to_arrive) of ``leg_heuristic`` for a heuristic per state instead, which
     knows the room the legs need; empty arrays to use to_go. max_touched:
     give up (length -1) once more states than that were touched (-1: never).
@@ -204,6 +206,9 @@ def astar(
                 hn = _leg_bound(nr, nc, cols, next_head[k], nhc, goal_r, goal_c, goal_ok, relaxed, runs, to_turn, to_arrive)
             else:
                 hn = to_go[ncell]
+                if hn >= to_go_floor:
+                    a, b = abs(nr - goal_r), abs(nc - goal_c)
+                    hn = max(max(a, b) + (SQRT2 - 1.0) * min(a, b), to_go_floor)
             if hn == np.inf:
                 continue
             tile = (nr >> _TILE_BITS) * tiles_c + (nc >> _TILE_BITS)
@@ -333,6 +338,13 @@ def cell_costs(moves: np.ndarray, rows: int, cols: int, goal_cell: int) -> np.nd
     same moves, and consistent under every move, hence a heuristic for them.
     The same bucketed Dijkstra as ``backward_costs``, over cells."""
     offset = np.array([1, 1 - cols, -cols, -cols - 1, -1, cols - 1, cols, cols + 1])
+    return _cell_dijkstra(incoming_moves(moves, rows, cols), -offset, goal_cell, -1)[0]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def incoming_moves(moves: np.ndarray, rows: int, cols: int) -> np.ndarray:
+    """uint8 per cell: bit k set when move k into the cell (from the cell behind it) is allowed."""
+    offset = np.array([1, 1 - cols, -cols, -cols - 1, -1, cols - 1, cols, cols + 1])
     # incoming[y] bit k: the move k into y from y - offset[k] is allowed. The
     # backward search then needs no bounds checks nor divisions per cell.
     incoming = np.zeros(rows * cols, dtype=np.uint8)
@@ -342,7 +354,21 @@ def cell_costs(moves: np.ndarray, rows: int, cols: int, goal_cell: int) -> np.nd
             for k in range(8):
                 if (bits >> k) & 1:
                     incoming[x + offset[k]] |= np.uint8(1 << k)
-    return _cell_dijkstra(incoming, -offset, goal_cell)
+    return incoming
+
+
+@numba.njit(cache=True, error_model="numpy")
+def cell_costs_until(incoming: np.ndarray, cols: int, goal_cell: int, start_cell: int):
+    """``cell_costs`` only as far as the start: (costs, reach). The cells with
+    a remaining length below ``reach`` (a whole number) have it in costs; every
+    other cell has at least reach, and costs >= reach there (or inf). A*
+    reads max(octile, reach) for those (``astar``'s to_go_floor): a heuristic
+    as consistent as the whole pass, exact wherever a path no longer than the
+    shortest can go, and found over a disk around the goal instead of the map.
+    reach is inf when the start cannot reach the goal (costs is then the whole
+    pass). incoming: ``incoming_moves`` of the map's moves."""
+    offset = np.array([1, 1 - cols, -cols, -cols - 1, -1, cols - 1, cols, cols + 1])
+    return _cell_dijkstra(incoming, -offset, goal_cell, start_cell)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -351,13 +377,15 @@ def cell_costs_from(moves: np.ndarray, rows: int, cols: int, start_cell: int) ->
     the allowed moves, with no turn limit and no legs (inf where it cannot be
     reached): a lower bound on the length of any path's part up to the cell."""
     offset = np.array([1, 1 - cols, -cols, -cols - 1, -1, cols - 1, cols, cols + 1])
-    return _cell_dijkstra(moves, offset, start_cell)
+    return _cell_dijkstra(moves, offset, start_cell, -1)[0]
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _cell_dijkstra(bits_of: np.ndarray, offset: np.ndarray, source: int) -> np.ndarray:
+def _cell_dijkstra(bits_of: np.ndarray, offset: np.ndarray, source: int, stop: int):
     """Lengths from ``source`` over the cells, where bit k of bits_of[y] says a
-    step of length step8[k] leads from y to y + offset[k]."""
+    step of length step8[k] leads from y to y + offset[k]; and the length below
+    which they are all final: the search ends with the bucket that settles
+    ``stop`` (-1: never; inf when it is not reached)."""
     step8 = np.array([1.0, SQRT2, 1.0, SQRT2, 1.0, SQRT2, 1.0, SQRT2])
     n_cells = bits_of.shape[0]
     dist = np.full(n_cells, np.inf)
@@ -392,7 +420,9 @@ def _cell_dijkstra(bits_of: np.ndarray, offset: np.ndarray, source: int) -> np.n
                 stacks[t, sizes[t]] = x
                 sizes[t] += 1
         bucket += 1
-    return dist
+        if stop >= 0 and done[stop]:
+            return dist, float(bucket)
+    return dist, np.inf
 
 
 @numba.njit(cache=True, error_model="numpy")

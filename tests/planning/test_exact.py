@@ -325,3 +325,27 @@ def test_paper_concave_is_planned_with_two_turns():
     path, length = shortest_path(config.grid, config.start, config.goal, config.rules)
     assert length == pytest.approx(33.8995, abs=1e-4)
     assert path_turns(path, config.rules.start_heading)[0] == 2
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000), density=st.floats(0.0, 0.4))
+def test_the_pass_that_stops_at_the_start_is_the_whole_pass_below_its_reach(seed, density):
+    from bcaca_mav.planning.exact import _pack
+    from bcaca_mav.planning.exact_kernel import cell_costs, cell_costs_until, incoming_moves
+
+    rng = np.random.default_rng(seed)
+    grid = GridMap(rng.random((24, 30)) >= density)
+    free = np.flatnonzero(grid.free.reshape(-1))
+    if free.size < 2:
+        return
+    goal, start = (int(v) for v in rng.choice(free, 2, replace=False))
+    moves = _pack(move_mask(grid, MoveRules(max_turn_deg=180)))
+    whole = cell_costs(moves, grid.rows, grid.cols, goal)
+    costs, reach = cell_costs_until(incoming_moves(moves, grid.rows, grid.cols), grid.cols, goal, start)
+    if not math.isfinite(whole[start]):
+        assert reach == math.inf
+        return
+    assert whole[start] < reach
+    below = whole < reach
+    assert np.allclose(costs[below], whole[below])
+    assert (costs[~below] >= reach).all() and (whole[~below] >= reach - 1e-9).all()
