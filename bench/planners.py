@@ -59,6 +59,7 @@ ABLATION = (
     ("sample", "posterior sampling instead of argmax"),
     ("pheromone_bounds", "max-min pheromone bounds"),
     ("loop_erasure", "loop erasure on the walk"),
+    ("expendable_cells", "expendable cells (no turn limit only)"),
     ("local_search", "shortcuts along the ants' paths"),
 )
 
