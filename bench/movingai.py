@@ -194,7 +194,7 @@ def run(files: list[Path], names: list[str], buckets: int | None, seeds: int, re
                     t = tallies.setdefault(key, Tally())
                     runs = range(1) if name == "exact" else range(seeds)
                     for seed in runs:
-                        def call(name=name, rules=rules, seed=seed):
+                        def call(name=name, rules=rules, seed=seed, grid=grid, s=s):
                             try:
                                 return registry[name](grid, s.start, s.goal, rules, default_params(name),
                                                       np.random.default_rng(seed))
