@@ -14,9 +14,11 @@ class PaperSetting:
     half-angle, alphas 1/3, Q = m). d0_cells: the safety distance D0 of eq. 8.
     q: pheromone deposit Q; None means m (ants per round), as the paper sets.
     local_search: post-process the ants' best path (each colony says how).
-    max_moves: an ant's move budget; None gives the paper's 1000, or 5 moves per
-    cell of the map's longer side where that is more (a path across a 1024 x 1024
-    map needs well over 1000 moves, and every ant would be lost).
+    max_moves: an ant's move budget, fixed; None gives the paper's 1000, or 5 moves
+    per cell of the map's longer side where that is more (a path across a 1024 x
+    1024 map needs well over 1000 moves, and every ant would be lost), and the
+    default colony (colony.py) a budget from there that follows what it learns
+    (move_budget_of).
     """
 
     ants: int = 30
