@@ -717,7 +717,19 @@ def test_a_short_mission_is_reported_alike(vehicles):
         sitl, sim = (_changes(x) for x in (sitl, sim))
         if kind == "HEARTBEAT":
             sitl = KNOWN["spool-up"](sitl)
+        if kind == "MISSION_CURRENT":
+            # The 1 Hz stream from before the start may or may not fall in the window read
+            # after MISSION_START (on either vehicle): the flight's own reports begin at ACTIVE.
+            sitl, sim = (_from_active(x) for x in (sitl, sim))
         assert sim == sitl, f"{kind} during the flight: sim {sim}, sitl {sitl}"
+
+
+def _from_active(reports: list[Any]) -> list[Any]:
+    """MISSION_CURRENT reports from the first with mission_state ACTIVE on."""
+    for i, (_, fields) in enumerate(reports):
+        if fields[2] == M.MISSION_STATE_ACTIVE:
+            return reports[i:]
+    return reports
 
 
 def _without_spool_up(heartbeats: list[Any]) -> list[Any]:
