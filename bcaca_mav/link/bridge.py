@@ -50,6 +50,7 @@ from bcaca_mav.link.monitor import (
     StatusText,
 )
 from bcaca_mav.link.params import DEFAULT_PARAM_RETRIES, DEFAULT_PARAM_TIMEOUT_S
+from bcaca_mav.link.plan_cache import PlanCache
 from bcaca_mav.link.plugins.action import Action
 from bcaca_mav.link.plugins.mission_raw import (
     READBACK_PATIENCE,
@@ -127,7 +128,8 @@ class Bridge:
         timeout_s: float = DEFAULT_TIMEOUT_S,
         item_timeout_s: float = DEFAULT_ITEM_TIMEOUT_S,
         retries: int = DEFAULT_RETRIES,
-        fast_recovery: bool = False,
+        fast_recovery: bool | None = False,
+        plan_cache: PlanCache | None = None,
     ) -> None:
         self._conn = conn
         self.url = url
@@ -149,7 +151,7 @@ class Bridge:
         self._beater: threading.Thread | None = None
         self.texts: deque = deque(maxlen=200)  # the vehicle's STATUSTEXTs, newest last
         self.mission_raw = MissionRaw(self, timeout_s=timeout_s, item_timeout_s=item_timeout_s, retries=retries,
-                                      fast_recovery=fast_recovery)
+                                      fast_recovery=fast_recovery, plan_cache=plan_cache)
         self.action = Action(self)
         self.telemetry_plugin = Telemetry(self)
         self.param = Param(self, timeout_s=max(DEFAULT_PARAM_TIMEOUT_S, timeout_s * 2 / 3),
@@ -172,8 +174,9 @@ class Bridge:
         transfer_timeout_s: float = DEFAULT_TIMEOUT_S,
         item_timeout_s: float = DEFAULT_ITEM_TIMEOUT_S,
         retries: int = DEFAULT_RETRIES,
-        fast_recovery: bool = False,
+        fast_recovery: bool | None = None,
         allow_remote: bool = False,
+        plan_cache: PlanCache | None = None,
     ) -> Bridge:
         """Open ``url`` and wait up to ``timeout_s`` for a vehicle's HEARTBEAT.
 
@@ -181,9 +184,14 @@ class Bridge:
         share the link: every message goes to it, and only its answers are taken.
         ``signing_key`` (a key file's path, or 32 raw bytes) turns on MAVLink 2
         signing both ways: unsigned messages are then dropped. The transfer
-        options are the mission protocol's timeouts and retries (spec defaults);
-        ``fast_recovery`` lets uploads adapt them to the measured round trip (see
-        bcaca_mav.link.transfer), for slow lossy radios. Listening anywhere but
+        options are the mission protocol's timeouts and retries (spec defaults).
+        ``fast_recovery``: None (the default) times transfers as the vehicle's firmware
+        tolerates (FirmwareProfile.transfer: waits from the measured round trip, items
+        sent ahead of the vehicle's requests on ArduPilot and PX4), falling back to the
+        spec's timing if the vehicle rejects uploads under it; True forces that on any
+        vehicle; False keeps the spec's fixed timeouts (see bcaca_mav.link.transfer).
+        ``plan_cache``: what the bridge knows the vehicle holds, by opaque plan id (see
+        bcaca_mav.link.plan_cache; default: in memory, for this session). Listening anywhere but
         loopback (udpin:0.0.0.0:14550) or broadcasting needs ``allow_remote``.
         """
         conn = open_checked(
@@ -208,6 +216,7 @@ class Bridge:
             item_timeout_s=item_timeout_s,
             retries=retries,
             fast_recovery=fast_recovery,
+            plan_cache=plan_cache,
         )
         bridge._beater = Beater(conn, bridge._send_lock)
         bridge._beater.start()
@@ -276,12 +285,13 @@ class Bridge:
         self.mission_raw.transfer_options = options
 
     @property
-    def fast_recovery(self) -> bool:
-        """Whether transfers adapt their timeouts to the measured round trip (MissionRaw)."""
+    def fast_recovery(self) -> bool | None:
+        """How transfers are timed: None as the firmware tolerates, True round-trip
+        timing with send-ahead, False the spec's (MissionRaw)."""
         return self.mission_raw.fast_recovery
 
     @fast_recovery.setter
-    def fast_recovery(self, on: bool) -> None:
+    def fast_recovery(self, on: bool | None) -> None:
         self.mission_raw.fast_recovery = on
 
     # -- missions (MissionRaw) -----------------------------------------------

@@ -157,13 +157,40 @@ class Stored:
 
 
 @dataclass(frozen=True)
+class TransferTiming:
+    """What a firmware's side of the mission protocol tolerates, for the bridge's default
+    timing (bcaca_mav.link.transfer, "fast recovery"):
+
+    ``adaptive``: resends after the measured round trip instead of the spec's fixed
+    waits (an early resend of MISSION_COUNT, MISSION_REQUEST_LIST or an item is harmless:
+    the vehicle asks for item 0 again, counts again, drops or NACKs the copy).
+    ``send_ahead``: a resend may carry the items behind the one asked for; the vehicle
+    takes them in order and drops or NACKs (non-terminally) what it did not expect.
+    ``fills_opaque_id``: MISSION_COUNT / MISSION_ACK carry a non-zero plan id, so that a
+    plan read or uploaded before is known without reading it again.
+    A vehicle that rejects uploads under send-ahead is detected and given the spec's
+    timing for the rest of the session (MissionRaw)."""
+
+    adaptive: bool = False
+    send_ahead: bool = False
+    fills_opaque_id: bool = False
+    source: str = ""
+
+
+#: The spec's fixed timeouts, items only as asked for: a vehicle nothing is known about.
+SPEC_TIMING = TransferTiming(source="mavlink.io mission protocol")
+
+
+@dataclass(frozen=True)
 class FirmwareProfile:
     """What one firmware keeps, per mission type. ``home_at_seq0``: mission item 0 is
-    the vehicle's home, whatever was uploaded there."""
+    the vehicle's home, whatever was uploaded there. ``transfer``: how the firmware
+    takes the bridge's default timing (TransferTiming)."""
 
     name: str
     home_at_seq0: bool
     types: Mapping[MissionType, TypeRules]
+    transfer: TransferTiming = SPEC_TIMING
 
     def atomic(self, mission_type: MissionType) -> bool:
         return self.types[MissionType(mission_type)].atomic
@@ -385,9 +412,21 @@ ARDUPILOT_RALLY: dict[int, Command] = {
 }
 
 
+#: ArduPilot (MissionItemProtocol::handle_mission_item): an item with another seq than
+#: the one it asked for gets MISSION_ACK INVALID_SEQUENCE and the upload goes on; a
+#: repeated MISSION_COUNT restarts the upload from item 0. Fast timing and send-ahead
+#: verified through the lossy relay on ArduCopter and ArduPlane SITL 4.8.0-dev
+#: (bench/soak.py --sitl). No opaque id: MISSION_COUNT, MISSION_ACK and MISSION_CURRENT
+#: arrive trimmed before it (SITL 4.8.0-dev, both vehicles).
+ARDUPILOT_TIMING = TransferTiming(
+    adaptive=True, send_ahead=True, fills_opaque_id=False, source="MissionItemProtocol; SITL through the relay"
+)
+
+
 def _ardupilot(name: str, mission: Mapping[int, Command]) -> FirmwareProfile:
     return FirmwareProfile(
         name=name,
+        transfer=ARDUPILOT_TIMING,
         home_at_seq0=True,
         types={
             # Written through as items arrive (AP_Mission::replace_cmd/add_cmd after
@@ -412,8 +451,14 @@ ARDUPLANE = _ardupilot("ArduPlane", ARDUPLANE_MISSION)
 PX4_MISSION: dict[int, Command] = {
     16: Command("NAV_WAYPOINT", (F32, F32, F32, YAW_RAD), names=_WP, source="PEERS"),
 }
+#: PX4 (mavlink_mission.cpp) drops an item it did not ask for and asks again for the one
+#: it wants; it fills opaque_id (v1.15: MISSION_COUNT, MISSION_ACK, MISSION_CURRENT's
+#: mission_id/fence_id/rally_points_id). Checked here on the bundled simulator's PX4
+#: flavour only (no PX4 SITL on this machine): the fallback covers a vehicle that differs.
+PX4_TIMING = TransferTiming(adaptive=True, send_ahead=True, fills_opaque_id=True, source="PX4 flavour of bcaca-sim")
 PX4 = FirmwareProfile(
     name="PX4",
+    transfer=PX4_TIMING,
     home_at_seq0=False,
     types={mt: TypeRules({}, F32, None, PX4_MISSION if mt is MissionType.MISSION else {}, atomic=True) for mt in MissionType},
 )

@@ -60,6 +60,41 @@ from bcaca_mav.mission.items import MissionItem, MissionType
 
 log = logging.getLogger(__name__)
 
+# pymavlink 2.4.50's dialect predates the opaque_id extensions (MISSION_COUNT.opaque_id,
+# MISSION_ACK.opaque_id, MISSION_CURRENT.mission_id ...); MAVLink 2 appends extensions
+# after the base payload and trims trailing zero bytes, so they are read from the raw
+# frame: message id -> offset of the first id in the payload, how many uint32 ids.
+_OPAQUE_AT = {
+    mavlink.MAVLINK_MSG_ID_MISSION_COUNT: (5, 1),
+    mavlink.MAVLINK_MSG_ID_MISSION_ACK: (4, 1),
+    mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: (6, 3),  # mission_id, fence_id, rally_points_id
+}
+
+
+def opaque_ids(msg) -> tuple[int, ...]:
+    """The opaque plan ids a received MISSION_COUNT / MISSION_ACK (one) or MISSION_CURRENT
+    (mission, fence, rally) carries; 0 where the vehicle does not fill them (ArduPilot 4.8
+    fills none, SITL), () for another message or a MAVLink 1 frame."""
+    got = getattr(msg, "opaque_id", None)
+    if isinstance(got, int):  # a dialect that knows the field
+        return (got,)
+    try:
+        spec = _OPAQUE_AT.get(msg.get_msgId())
+        buf = bytes(msg.get_msgbuf())
+    except (AttributeError, TypeError):
+        return ()
+    if spec is None or len(buf) < 10 or buf[0] != 0xFD:
+        return ()
+    offset, n = spec
+    payload = buf[10 : 10 + buf[1]][offset : offset + 4 * n].ljust(4 * n, b"\0")
+    return tuple(int.from_bytes(payload[4 * k : 4 * k + 4], "little") for k in range(n))
+
+
+def opaque_id(msg) -> int:
+    """The one opaque id of a MISSION_COUNT or MISSION_ACK, 0 when absent."""
+    ids = opaque_ids(msg)
+    return ids[0] if ids else 0
+
 DEFAULT_TIMEOUT_S = 1.5
 DEFAULT_ITEM_TIMEOUT_S = 0.25
 DEFAULT_RETRIES = 5
@@ -172,6 +207,9 @@ class Progress:
 class Done:
     items: tuple[MissionItem, ...] | None = None  # what a download received
     opaque_id: int = 0  # the vehicle's plan id, 0 when it has none
+    # A download told the vehicle's plan id equals the one it already knows: it stopped
+    # after MISSION_COUNT, items None (see MissionDownloader's ``known_opaque_id``).
+    unchanged: bool = False
 
 
 @dataclass(frozen=True)
@@ -199,6 +237,7 @@ class _Transfer:
         retries: int = DEFAULT_RETRIES,
         fast_recovery: bool = False,
         rtt: tuple[float, float] | None = None,
+        send_ahead: bool = True,
     ) -> None:
         if not timeout_s > 0 or not item_timeout_s > 0:
             raise ValueError("timeout_s and item_timeout_s must be > 0")
@@ -211,6 +250,10 @@ class _Transfer:
         self.item_timeout_s = item_timeout_s
         self.retries = retries
         self.fast_recovery = fast_recovery
+        # With fast recovery: an upload's resend carries the items the vehicle may want
+        # behind the one resent (a firmware that takes items sent ahead of its requests:
+        # FirmwareProfile.transfer); False, the resent item alone.
+        self.send_ahead = send_ahead
         self.state = State.IDLE
         self.result: MissionResult | None = None
         self.error: MissionTransferError | None = None
@@ -439,6 +482,7 @@ class MissionUploader(_Transfer):
         retries: int = DEFAULT_RETRIES,
         fast_recovery: bool = False,
         rtt: tuple[float, float] | None = None,
+        send_ahead: bool = True,
     ) -> None:
         super().__init__(
             mission_type,
@@ -449,6 +493,7 @@ class MissionUploader(_Transfer):
             retries=retries,
             fast_recovery=fast_recovery,
             rtt=rtt,
+            send_ahead=send_ahead,
         )
         self.items = tuple(items)
         self.total = len(self.items)
@@ -466,6 +511,7 @@ class MissionUploader(_Transfer):
         self._repeats = 0  # requests for the current item after the first
         self._opened_at = -math.inf  # when MISSION_COUNT went out
         self._nack: MissionResult | None = None
+        self.sent_ahead = 0  # items sent before the vehicle asked for them (fast recovery)
         self._handlers = {
             "MISSION_REQUEST_INT": self._on_request,
             "MISSION_REQUEST": self._on_request,
@@ -575,7 +621,7 @@ class MissionUploader(_Transfer):
             return [self._pending]  # MISSION_COUNT
         out = [self._pending]
         self._mark_sent(self._seq, now)
-        if not self.fast_recovery:
+        if not (self.fast_recovery and self.send_ahead):
             return out
         # Fast recovery sends, in order behind this item, every item the vehicle may
         # be waiting for: one past the furthest sent so far. If our item was lost
@@ -590,6 +636,7 @@ class MissionUploader(_Transfer):
         for position, seq in enumerate(range(self._seq + 1, last + 1), start=1):
             out.append(self._messages[seq])
             self._mark_sent(seq, now, behind=position)
+            self.sent_ahead += 1
         return out
 
     def _on_ack(self, msg, now: float) -> list:
@@ -608,7 +655,7 @@ class MissionUploader(_Transfer):
                     "the upload is not complete",
                 )
             self._fire(Trigger.ACCEPTED)
-            self._end_done(Done(opaque_id=getattr(msg, "opaque_id", 0)))
+            self._end_done(Done(opaque_id=opaque_id(msg)))
             return []
         if result is MissionResult.INVALID_SEQUENCE:
             # ArduPilot: a NACK for an out-of-order item, the upload goes on.
@@ -639,6 +686,10 @@ class MissionDownloader(_Transfer):
 
     _start_trigger = Trigger.DOWNLOAD
     _verb = "download"
+
+    #: A plan id the caller already holds the items of (a cache): when the vehicle's
+    #: MISSION_COUNT carries it, the download ends there (Done.unchanged). 0: never.
+    known_opaque_id = 0
 
     def _init(self) -> None:
         self.total: int | None = None
@@ -675,11 +726,18 @@ class MissionDownloader(_Transfer):
                 )
             return []  # the answer to a resent MISSION_REQUEST_LIST
         self.total = msg.count
-        self.opaque_id = getattr(msg, "opaque_id", 0)
+        self.opaque_id = opaque_id(msg)
         if self._attempts == 0 and self._backoff == 0:
             self._sample_rtt(now - self._asked_at, opening=True)
         if self.total == 0:
             return self._finish()
+        if self.known_opaque_id and self.opaque_id == self.known_opaque_id:
+            # The vehicle still holds the plan the caller knows: nothing to read. The ACK
+            # ends the vehicle's side of the download (the spec's close of a transfer).
+            self._fire(Trigger.LAST)
+            self._seq = None
+            self._end_done(Done(opaque_id=self.opaque_id, unchanged=True))
+            return [self._ack(MissionResult.ACCEPTED)]
         self._fire(Trigger.COUNT)
         self._phase = "items"
         return self._request(0, now)

@@ -42,7 +42,10 @@ TESTS = Path(__file__).resolve().parents[1]
 
 # Short timeouts keep the catalogue fast; every budget below is derived from them.
 TIMEOUT_S, ITEM_TIMEOUT_S, RETRIES = 0.3, 0.1, 3
-OPTIONS = dict(transfer_timeout_s=TIMEOUT_S, item_timeout_s=ITEM_TIMEOUT_S, retries=RETRIES)
+# The spec's timing (fast_recovery=False): the budgets count its fixed waits, and a row
+# such as request-1-never-sent is the spec's case (with send-ahead, the default on an
+# ArduPilot heartbeat, the item the vehicle never asks for reaches it anyway).
+OPTIONS = dict(transfer_timeout_s=TIMEOUT_S, item_timeout_s=ITEM_TIMEOUT_S, retries=RETRIES, fast_recovery=False)
 # The scripted vehicle heartbeats: a vehicle still heard is given HEARD_RETRY_FACTOR times the retries.
 COUNT_GIVE_UP_S = (RETRIES * HEARD_RETRY_FACTOR + 1) * TIMEOUT_S  # no answer to MISSION_COUNT / REQUEST_LIST at all
 ITEM_GIVE_UP_S = (RETRIES * HEARD_RETRY_FACTOR + 1) * ITEM_TIMEOUT_S  # no answer while items flow

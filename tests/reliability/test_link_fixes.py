@@ -97,12 +97,13 @@ def test_read_back_after_an_accepted_upload_is_more_patient_than_a_download() ->
     lost = OPTIONS["retries"] * HEARD_RETRY_FACTOR + 2
     assert lost <= OPTIONS["retries"] * READBACK_PATIENCE
     items = [_wp(0), _wp(1), _wp(2)]
+    # The spec's timing, whose every resend is a retry (round-trip timing spends one only at its cap).
     with ScriptedVehicle(Script(ignore_reads={1: lost})) as vehicle, \
-            Bridge.connect(vehicle.url, timeout_s=3.0, **OPTIONS) as bridge:
+            Bridge.connect(vehicle.url, timeout_s=3.0, fast_recovery=False, **OPTIONS) as bridge:
         bridge.upload_items(MissionType.MISSION, items)
         assert vehicle.plan(0) == items
     with ScriptedVehicle(Script(ignore_reads={1: lost}), plans={0: items}) as vehicle, \
-            Bridge.connect(vehicle.url, timeout_s=3.0, **OPTIONS) as bridge:
+            Bridge.connect(vehicle.url, timeout_s=3.0, fast_recovery=False, **OPTIONS) as bridge:
         try:
             bridge.download_items(MissionType.MISSION)
         except MissionTransferError as err:

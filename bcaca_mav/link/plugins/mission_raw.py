@@ -16,6 +16,7 @@ from typing import Protocol
 
 from bcaca_mav.errors import MissionTransferError
 from bcaca_mav.link.firmware import FirmwareProfile, Note
+from bcaca_mav.link.plan_cache import PlanCache
 from bcaca_mav.link.recovery import Classification, FailureOutcome, Holding, OnFailure, classify
 from bcaca_mav.link.results import MissionResult
 from bcaca_mav.link.transfer import (
@@ -46,6 +47,13 @@ UPLOAD_ATTEMPTS = 3
 #: Between read-backs a busy vehicle denied (its own timer runs; nothing to wait on but time).
 DENIED_WAIT_S = 0.2
 _RESTARTABLE = frozenset({MissionResult.OPERATION_CANCELLED, MissionResult.ERROR})
+#: Endings of an upload that items sent ahead of the vehicle's requests may have caused.
+#: When every attempt of one upload ends so (UPLOAD_ATTEMPTS of them), the session falls
+#: back to the spec's timing and tries once more: a vehicle that works with send-ahead
+#: never loses anything by this rule, one that does not is not given up on.
+_AHEAD_SUSPECT = frozenset(
+    {MissionResult.OPERATION_CANCELLED, MissionResult.ERROR, MissionResult.INVALID, MissionResult.PROTOCOL_ERROR}
+)
 
 
 class _Booting(Protocol):
@@ -96,6 +104,11 @@ class UploadReport:
     compared: dict[MissionType, dict[int, int]] = field(default_factory=dict)
     differences: dict[MissionType, tuple[str, ...]] = field(default_factory=dict)
     notes: tuple[Note, ...] = ()
+    # How the transfers were timed ("round-trip timing, items sent ahead", "the spec's
+    # timing", with why when the bridge fell back to it).
+    timing: str = ""
+    # Types whose previous plan was known by its opaque id and not read again.
+    previous_known: tuple[MissionType, ...] = ()
 
 
 class UploadFailed(MissionTransferError):
@@ -117,8 +130,14 @@ def _unique_notes(groups) -> tuple[Note, ...]:
 
 class MissionRaw:
     """The mission protocol over one Bridge's link: its transfer options (the spec's
-    timeouts and retries; ``fast_recovery``: adapted to the measured round trip), and
-    that round trip, measured by each transfer and reused by the next."""
+    timeouts and retries), how transfers are timed, the round trip each transfer
+    measures and the next reuses, and the plans known on the vehicle (PlanCache).
+
+    ``fast_recovery``: None (Bridge.connect's default) times transfers as the vehicle's
+    firmware tolerates (FirmwareProfile.transfer: round-trip timeouts, items sent ahead
+    of the vehicle's requests), and falls back to the spec's timing for the session if
+    the vehicle rejects uploads under it; True forces round-trip timing with send-ahead
+    on any vehicle; False keeps the spec's fixed timeouts, items only as asked for."""
 
     def __init__(
         self,
@@ -127,7 +146,8 @@ class MissionRaw:
         timeout_s: float = DEFAULT_TIMEOUT_S,
         item_timeout_s: float = DEFAULT_ITEM_TIMEOUT_S,
         retries: int = DEFAULT_RETRIES,
-        fast_recovery: bool = False,
+        fast_recovery: bool | None = False,
+        plan_cache: PlanCache | None = None,
     ) -> None:
         self._loop = loop
         self.fast_recovery = fast_recovery
@@ -137,6 +157,52 @@ class MissionRaw:
             "retries": retries,
         }
         self._rtt: tuple[float, float] | None = None  # measured by each transfer, reused by the next
+        self.plan_cache = plan_cache if plan_cache is not None else PlanCache()
+        self.fallback = ""  # why this session went back to the spec's timing ("" while it has not)
+
+    # -- timing --------------------------------------------------------------------
+
+    @property
+    def timing(self) -> tuple[bool, bool]:
+        """(round-trip timing, items sent ahead) for the next transfer."""
+        if self.fast_recovery is None:
+            if self.fallback:
+                return False, False
+            tolerance = self._loop.profile.transfer
+            return tolerance.adaptive, tolerance.adaptive and tolerance.send_ahead
+        return bool(self.fast_recovery), bool(self.fast_recovery)
+
+    def timing_text(self) -> str:
+        adaptive, ahead = self.timing
+        if self.fallback:
+            return f"the spec's timing (fell back: {self.fallback})"
+        if not adaptive:
+            return "the spec's timing"
+        return "round-trip timing" + (", items sent ahead" if ahead else "")
+
+    def _fall_back(self, reason: str) -> bool:
+        """Go back to the spec's timing for the session; False when it is in use already."""
+        if self.fast_recovery is not None or self.fallback or not any(self.timing):
+            return False
+        self.fallback = reason
+        log.warning(
+            "%s: %s; using the spec's timing (items only as asked for) from now on",
+            self._loop.profile.name,
+            reason,
+        )
+        return True
+
+    # -- what the vehicle is known to hold ---------------------------------------
+
+    def vehicle_key(self) -> str:
+        """Who the vehicle is, for the plan cache: the autopilot's UID when an
+        AUTOPILOT_VERSION carried one, else firmware, system and component."""
+        loop = self._loop
+        version = loop.latest("AUTOPILOT_VERSION") if hasattr(loop, "latest") else None
+        uid = getattr(version, "uid", 0) or 0
+        if uid:
+            return f"uid-{uid:016x}"
+        return f"{loop.profile.name}-sys{loop.target_system}-comp{loop.target_component}"
 
     def upload(
         self,
@@ -161,8 +227,9 @@ class MissionRaw:
         plan = self.items_for_vehicle(mission)
         opaque_ids: dict[MissionType, int] = {}
         comparisons: dict[MissionType, Comparison] = {}
+        known: list[MissionType] = []
         for mt, items in plan.items():
-            opaque_ids[mt], comparison = self._upload_guarded(mt, items, on_progress, on_failure, verify)
+            opaque_ids[mt], comparison = self._upload_guarded(mt, items, on_progress, on_failure, verify, known)
             if comparison is not None:
                 comparisons[mt] = comparison
         return UploadReport(
@@ -173,6 +240,8 @@ class MissionRaw:
             compared={mt: dict(c.compared) for mt, c in comparisons.items()},
             differences={mt: c.differences for mt, c in comparisons.items() if c.differences},
             notes=_unique_notes(c.notes for c in comparisons.values()),
+            timing=self.timing_text(),
+            previous_known=tuple(known),
         )
 
     def upload_items(
@@ -192,11 +261,20 @@ class MissionRaw:
         return self._upload_guarded(mission_type, tuple(items), on_progress, OnFailure(on_failure), verify)[0]
 
     def _upload_guarded(
-        self, mission_type: MissionType, items: tuple[MissionItem, ...], on_progress, on_failure: OnFailure, verify: bool
+        self,
+        mission_type: MissionType,
+        items: tuple[MissionItem, ...],
+        on_progress,
+        on_failure: OnFailure,
+        verify: bool,
+        known: list[MissionType] | None = None,
     ) -> tuple[int, Comparison | None]:
-        """One type's upload between two read-backs: what the vehicle held before, and
-        (after a failure) what it holds now."""
-        previous = self._read_quietly(mission_type)
+        """One type's upload between two read-backs: what the vehicle held before (from
+        the plan cache when the vehicle's opaque id says it is unchanged), and (after a
+        failure) what it holds now."""
+        previous = self._read_quietly(mission_type, cached=True, known=known)
+        key = self.vehicle_key()
+        self.plan_cache.forget(key, mission_type)  # whatever happens now, the vehicle's plan changes
         uploader, outcome = self._upload_attempts(mission_type, items, on_progress)
         if isinstance(outcome, MissionTransferError):
             err = outcome
@@ -234,24 +312,39 @@ class MissionRaw:
         there and lets the same ground station start again. At most UPLOAD_ATTEMPTS in
         all. The last uploader, and the vehicle's plan id or the last error."""
         attempt = 1
+        attempts = UPLOAD_ATTEMPTS
+        ahead_failures = 0
         while True:
             uploader = self._uploader(mission_type, items)
             try:
                 return uploader, self._run(uploader, on_progress).opaque_id
             except MissionTransferError as err:
-                if self._still_booting(err) and attempt < UPLOAD_ATTEMPTS:
+                restartable = err.result in _RESTARTABLE
+                if uploader.sent_ahead and err.result in _AHEAD_SUSPECT:
+                    # Maybe the items sent ahead: tried again, and after UPLOAD_ATTEMPTS
+                    # such endings in a row once more with the spec's timing.
+                    restartable = True
+                    ahead_failures += 1
+                    if ahead_failures >= UPLOAD_ATTEMPTS and attempt == attempts:
+                        attempts += self._fall_back(
+                            f"{ahead_failures} uploads in a row ended {err.result.name} with items sent ahead "
+                            "of the vehicle's requests"
+                        )
+                else:
+                    ahead_failures = 0
+                if self._still_booting(err) and attempt < attempts:
                     # ArduPilot answers NO_SPACE ("Only 0 items are supported") to every
                     # upload in its first seconds: a vehicle just started is waited for.
                     log.info("the vehicle is still booting (%s); waiting for it", err.result.name)
                     self._loop.wait_until_booted()
-                elif err.result not in _RESTARTABLE or attempt == UPLOAD_ATTEMPTS:
+                elif not restartable or attempt >= attempts:
                     return uploader, err
             attempt += 1
             log.info(
                 "%s upload cancelled by the vehicle; starting it again (%d of %d)",
                 mission_type.name.lower(),
                 attempt,
-                UPLOAD_ATTEMPTS,
+                attempts,
             )
 
     def _still_booting(self, err: MissionTransferError) -> bool:
@@ -285,6 +378,42 @@ class MissionRaw:
         a DENIED (the vehicle busy with an upload: ArduPilot restarts one for a duplicated
         MISSION_COUNT that arrives late, and cancels it after its own timeout) is waited
         out for as long as the spec's retries would last."""
+        return self._fetch(MissionType(mission_type), on_progress=on_progress, patience=patience)
+
+    def _fetch(
+        self,
+        mission_type: MissionType,
+        *,
+        on_progress=None,
+        patience: int = 1,
+        cached: bool = False,
+        known: list[MissionType] | None = None,
+    ) -> tuple[MissionItem, ...]:
+        """A download whose items (and opaque id) go into the plan cache. ``cached``: when
+        the cache holds the type under the id the vehicle's MISSION_COUNT carries, those
+        items are the answer and the download stops at the count (its type is added to
+        ``known``)."""
+        key = self.vehicle_key()
+        entry = self.plan_cache.get(key, mission_type) if cached else None
+        try:
+            done = self._download(mission_type, on_progress, patience, entry[0] if entry else 0)
+        except MissionTransferError:
+            self.plan_cache.forget(key, mission_type)
+            raise
+        if done.unchanged and entry is not None:
+            log.info(
+                "the vehicle still holds the %s the bridge knows (opaque id %#x, %d items): not read again",
+                mission_type.name.lower(),
+                done.opaque_id,
+                len(entry[1]),
+            )
+            if known is not None:
+                known.append(mission_type)
+            return entry[1]
+        self.plan_cache.put(key, mission_type, done.opaque_id, done.items)
+        return done.items
+
+    def _download(self, mission_type: MissionType, on_progress, patience: int, known_opaque_id: int) -> Done:
         options = {**self.transfer_options, "retries": self.transfer_options["retries"] * patience}
         deadline = time.monotonic() + self.transfer_options["timeout_s"] * self.transfer_options["retries"]
         while True:
@@ -292,12 +421,13 @@ class MissionRaw:
                 mission_type,
                 self._loop.target_system,
                 self._loop.target_component,
-                fast_recovery=self.fast_recovery,
+                fast_recovery=self.timing[0],
                 rtt=self._rtt,
                 **options,
             )
+            downloader.known_opaque_id = known_opaque_id
             try:
-                return self._run(downloader, on_progress).items
+                return self._run(downloader, on_progress)
             except MissionTransferError as err:
                 if patience <= 1 or err.result is not MissionResult.DENIED or time.monotonic() > deadline:
                     raise
@@ -345,6 +475,7 @@ class MissionRaw:
                     raise
 
     def _clear_type(self, mission_type: MissionType, *, verify: bool = False) -> None:
+        self.plan_cache.forget(self.vehicle_key(), mission_type)
         clearer = MissionClearer(
             mission_type,
             self._loop.target_system,
@@ -416,11 +547,14 @@ class MissionRaw:
             raise _mismatch(comparison)
         return comparison
 
-    def _read_quietly(self, mission_type: MissionType) -> tuple[MissionItem, ...] | None:
+    def _read_quietly(
+        self, mission_type: MissionType, *, cached: bool = False, known: list[MissionType] | None = None
+    ) -> tuple[MissionItem, ...] | None:
         """The vehicle's items of one type, () for a type it does not support, None
-        when they cannot be read."""
+        when they cannot be read. ``cached``: from the plan cache when the vehicle's
+        opaque id says it still holds that plan (see _fetch)."""
         try:
-            return self.download_items(mission_type, patience=READBACK_PATIENCE)
+            return self._fetch(mission_type, patience=READBACK_PATIENCE, cached=cached, known=known)
         except MissionTransferError as err:
             if err.result is MissionResult.UNSUPPORTED and mission_type is not MissionType.MISSION:
                 return ()
@@ -471,12 +605,14 @@ class MissionRaw:
         return classify(previous, sent, got, self._loop.profile, mission_type)
 
     def _uploader(self, mission_type: MissionType, items: Sequence[MissionItem]) -> MissionUploader:
+        adaptive, ahead = self.timing
         return MissionUploader(
             items,
             mission_type,
             self._loop.target_system,
             self._loop.target_component,
-            fast_recovery=self.fast_recovery,
+            fast_recovery=adaptive,
+            send_ahead=ahead,
             rtt=self._rtt,
             **self.transfer_options,
         )
