@@ -2,10 +2,19 @@
 
     python bench/soak.py [--uploads 1000] [--seed 0] [--rates 0,5,10,20,30]
                          [--duplicate 5] [--reorder 5] [--delay-ms 1]
-                         [--jobs 5] [--split 2] [--fast-recovery] [--sitl]
+                         [--jobs 5] [--split 2] [--fast-recovery | --spec-timing] [--sitl]
+    python bench/soak.py --tools [--per-tool 3] [--items 100] [--rates 20,5]
 
-The bridge runs with its default settings (the spec's timeouts) unless
---fast-recovery. With --sitl the vehicle is ArduCopter SITL (../shared/ardupilot,
+The bridge runs with its default settings (timing as the firmware tolerates, the
+plan cache in memory) unless --fast-recovery (round-trip timing and send-ahead
+forced) or --spec-timing (the spec's fixed timeouts, items only as asked for).
+--tools compares, on the same relay and in the same run, bcaca-mav's defaults,
+--fast-recovery and --spec-timing with MAVProxy (`wp load`) and MAVSDK
+(MissionRaw.upload_mission): --per-tool uploads of an --items mission per tool and
+drop rate, each into a fresh simulator, each classified by a download over a
+clean link (verified: the tool said it landed and the vehicle holds it).
+
+With --sitl the vehicle is ArduCopter SITL (../shared/ardupilot,
 or $BCACA_ARDUPILOT_DIR; SPEEDUP 10): the relay stands in front of its SERIAL1
 (``--serial1 udpclient:127.0.0.1:PORT``) and the clean link is SERIAL0.
 
@@ -229,7 +238,7 @@ class SoakOptions:
     reorder: float = 0.05
     delay_ms: float = 1.0
     reorder_hold_ms: tuple[float, float] = (5.0, 30.0)
-    fast_recovery: bool = False  # the bridge's default
+    fast_recovery: bool | None = None  # None: the bridge's default; True: forced; False: the spec's
     max_items: int = MAX_ITEMS
 
 
@@ -456,6 +465,96 @@ def soak_parallel(uploads: int, rates: list[float], seed: int, options: SoakOpti
     return [merged[drop] for drop in rates]
 
 
+# -- the tools on the same relay ----------------------------------------------------------
+
+TOOLS = ("defaults", "fast-recovery", "spec-timing", "MAVProxy", "MAVSDK")
+TOOL_NAMES = {"defaults": "bcaca-mav upload (defaults)", "fast-recovery": "bcaca-mav upload --fast-recovery",
+              "spec-timing": "bcaca-mav upload --spec-timing", "MAVProxy": "MAVProxy wp load",
+              "MAVSDK": "MAVSDK MissionRaw upload"}
+THIRD_PARTY_TIMEOUT_S = 20.0
+
+
+def _bench_upload():
+    spec = importlib.util.spec_from_file_location("bench_upload", ROOT / "bench" / "upload.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _roughly_holds(sent, after) -> bool:
+    """MAVProxy sends float32 positions (PEERS: ~0.4 m at 47 deg): same items, positions within ~1 m."""
+    if len(sent) != len(after):
+        return False
+    return all(a.command == b.command and abs(a.x - b.x) <= 100 and abs(a.y - b.y) <= 100 and abs(a.z - b.z) <= 0.05
+               for a, b in zip(sent[1:], after[1:]))
+
+
+def tool_upload(tool: str, url: str, items: tuple[MissionItem, ...]) -> tuple[bool, float, str]:
+    """One upload of ``items`` (mission) by ``tool`` through ``url``: (it said it landed, seconds, detail)."""
+    from bcaca_mav.mission.items import Firmware, Mission
+
+    t0 = time.perf_counter()
+    try:
+        if tool in ("defaults", "fast-recovery", "spec-timing"):
+            timing = {"defaults": None, "fast-recovery": True, "spec-timing": False}[tool]
+            with Bridge.connect(url, timeout_s=10.0, fast_recovery=timing) as bridge:
+                t0 = time.perf_counter()
+                bridge.upload_items(MissionType.MISSION, items)
+        else:
+            upload = _bench_upload()
+            mission = Mission(items=items, firmware=Firmware.ARDUPILOT)
+            fn = upload.mavproxy_upload if tool == "MAVProxy" else upload.mavsdk_upload
+            seconds = fn(url, [mission], timeout_s=THIRD_PARTY_TIMEOUT_S)[0]
+            return True, seconds, ""
+    except Exception as exc:  # noqa: BLE001 - a tool failing is a result
+        return False, time.perf_counter() - t0, f"{type(exc).__name__}: {str(exc)[:160]}"
+    return True, time.perf_counter() - t0, ""
+
+
+def compare_tools(tools: list[str], rates: list[float], per_tool: int, n_items: int, seed: int,
+                  options: SoakOptions, on_result: Callable[[str], None] | None = None) -> dict:
+    """{(tool, drop): [(verified, seconds, detail)]}: every upload into a fresh simulator."""
+    results: dict[tuple[str, float], list[tuple[bool, float, str]]] = {}
+    rng = np.random.default_rng(seed)
+    plans = [tuple(PROFILE.sendable(MissionType.MISSION, it) for it in _mission(rng, n_items)) for _ in range(per_tool)]
+    for drop in rates:
+        faults = Faults(drop=drop, duplicate=options.duplicate, reorder=options.reorder, delay_ms=options.delay_ms,
+                        reorder_hold_ms=options.reorder_hold_ms)
+        for tool in tools:
+            for k, items in enumerate(plans):
+                with simulator_process() as end, LossyRelay(end.relay_to, up=faults, down=faults,
+                                                            seed=seed + k) as relay:
+                    with Bridge.connect(end.clean_url, timeout_s=10.0, source_system=254) as clean:
+                        wait_until_uploads_accepted(clean)  # the ArduPilot flavour's NO_SPACE at boot
+                    said, seconds, detail = tool_upload(tool, relay.url, items)
+                    relay.drain()
+                    with Bridge.connect(end.clean_url, timeout_s=10.0, source_system=254) as clean:
+                        after = _download_when_free(clean, MissionType.MISSION)
+                    held = holds(MissionType.MISSION, items, after) if tool != "MAVProxy" else _roughly_holds(items, after)
+                    verified = said and held
+                    if said and not held:
+                        detail = f"said it landed; the vehicle holds {len(after)} items"
+                results.setdefault((tool, drop), []).append((verified, seconds, detail))
+                if on_result is not None:
+                    on_result(f"  {100 * drop:g} % {tool:14s} {'verified' if verified else 'failed':8s} "
+                              f"{seconds:6.1f} s {detail}")
+    return results
+
+
+def tools_table(results: dict, tools: list[str], rates: list[float]) -> str:
+    head = "| tool | " + " | ".join(f"{100 * r:g} % drop: verified | median s" for r in rates) + " |\n"
+    head += "| --- |" + " ---: | ---: |" * len(rates) + "\n"
+    rows = []
+    for tool in tools:
+        cells = []
+        for drop in rates:
+            runs = results.get((tool, drop), [])
+            good = [t for ok, t, _ in runs if ok]
+            cells.append(f"{len(good)}/{len(runs)} | {statistics.median(good):.1f}" if good else f"0/{len(runs)} | -")
+        rows.append(f"| {TOOL_NAMES[tool]} | " + " | ".join(cells) + " |")
+    return head + "\n".join(rows) + "\n"
+
+
 def describe(o: Outcome) -> str:
     return (f"  {100 * o.drop:g} % {o.verdict:12s} {o.mission_type.name:7s} {o.items:4d} items {o.elapsed_s:7.2f} s "
             f"{o.retries:4d} retries {o.detail}")
@@ -509,7 +608,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--reorder", type=float, default=5.0, help="reorder rate in %% each way (default 5)")
     p.add_argument("--delay-ms", type=float, default=1.0, help="one-way delay (default 1)")
     p.add_argument("--max-items", type=int, default=MAX_ITEMS, help=f"largest plan (default {MAX_ITEMS})")
-    p.add_argument("--fast-recovery", action="store_true", help="the bridge's fast recovery (default: its defaults)")
+    timing = p.add_mutually_exclusive_group()
+    timing.add_argument("--fast-recovery", dest="timing", action="store_const", const=True, default=None,
+                        help="round-trip timing and send-ahead forced on (default: as the firmware tolerates)")
+    timing.add_argument("--spec-timing", dest="timing", action="store_const", const=False,
+                        help="the spec's fixed timeouts, items only as asked for (the old default)")
+    p.add_argument("--tools", nargs="*", choices=TOOLS, default=None,
+                   help=f"compare tools on the same relay instead of soaking (none named: all of {', '.join(TOOLS)})")
+    p.add_argument("--per-tool", type=int, default=3, help="with --tools: uploads per tool and drop rate (default 3)")
+    p.add_argument("--items", type=int, default=100, help="with --tools: items per mission (default 100)")
     p.add_argument("--in-process", action="store_true", help="run the simulator on a thread of this process")
     p.add_argument("--sitl", action="store_true", help="ArduCopter SITL instead of the simulator (relay on its SERIAL1)")
     p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1: one rate after another)")
@@ -517,14 +624,25 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("-v", "--verbose", action="store_true", help="print every upload")
     args = p.parse_args(argv)
     options = SoakOptions(duplicate=args.duplicate / 100, reorder=args.reorder / 100, delay_ms=args.delay_ms,
-                          fast_recovery=args.fast_recovery, max_items=args.max_items)
+                          fast_recovery=args.timing, max_items=args.max_items)
     print(machine())
+    if args.tools is not None:
+        tools = list(args.tools) or list(TOOLS)
+        print(f"tools on the same relay: {args.per_tool} uploads of {args.items} mission items per tool and rate, "
+              f"a fresh simulator (ArduPilot flavour, own process) each; each way: duplicate {args.duplicate:g} %, "
+              f"reorder {args.reorder:g} %, delay {args.delay_ms:g} ms; seed {args.seed}", flush=True)
+        started = time.monotonic()
+        results = compare_tools(tools, args.rates, args.per_tool, args.items, args.seed, options,
+                                lambda line: print(line, flush=True))
+        print(tools_table(results, tools, args.rates), end="")
+        print(f"wall time {time.monotonic() - started:.0f} s")
+        return 0
     where = "simulator " + ("in this process" if args.in_process else "in its own process")
     print(f"uploads {args.uploads}, seed {args.seed}, drop rates {', '.join(f'{100 * r:g} %' for r in args.rates)}; "
           f"each way: duplicate {args.duplicate:g} %, reorder {args.reorder:g} % "
           f"(held {'-'.join(f'{v:g}' for v in options.reorder_hold_ms)} ms), "
           f"delay {args.delay_ms:g} ms; plans 1-{args.max_items} items, "
-          f"{'fast recovery' if args.fast_recovery else 'default timing'}; vehicle: "
+          f"{ {None: 'default timing', True: 'fast recovery forced', False: 'the spec timing'}[args.timing]}; vehicle: "
           f"{'ArduCopter SITL' if args.sitl else where}", flush=True)
     started = time.monotonic()
 

@@ -116,7 +116,8 @@ def ours(url: str, missions: list[Mission], **options) -> list[float]:
     return times
 
 
-def mavsdk_upload(url: str, missions: list[Mission]) -> list[float]:
+def mavsdk_upload(url: str, missions: list[Mission], timeout_s: float = 60.0) -> list[float]:
+    """(MAVSDK keeps its own timeouts; ``timeout_s`` is accepted for the same call as the others.)"""
     from mavsdk import Configuration, Mavsdk
     from mavsdk.component_type import ComponentType
     from mavsdk.plugins.mission_raw import MissionItem as RawItem
@@ -157,7 +158,7 @@ def mavsdk_upload(url: str, missions: list[Mission]) -> list[float]:
         sdk.destroy()
 
 
-def mavproxy_upload(url: str, missions: list[Mission]) -> list[float]:
+def mavproxy_upload(url: str, missions: list[Mission], timeout_s: float = 60.0) -> list[float]:
     exe = shutil.which("mavproxy.py") or str(Path(sys.executable).with_name("mavproxy.py"))
     with tempfile.TemporaryDirectory() as tmp:
         files = []
@@ -192,7 +193,9 @@ def mavproxy_upload(url: str, missions: list[Mission]) -> list[float]:
                 t0 = time.perf_counter()
                 proc.stdin.write(f"wp load {path}\n")
                 proc.stdin.flush()
-                lines.wait(lambda s: "Got MISSION_ACK: TYPE_MISSION: ACCEPTED" in s, 60.0)
+                ack = lines.wait(lambda s: "Got MISSION_ACK: TYPE_MISSION:" in s, timeout_s)
+                if "ACCEPTED" not in ack:
+                    raise RuntimeError(f"MAVProxy: {ack.strip()}")
                 times.append(time.perf_counter() - t0)
             return times
         finally:
@@ -219,7 +222,7 @@ class _Lines:
                 self._lines.append(line)
                 self._cond.notify_all()
 
-    def wait(self, match: Callable[[str], bool], timeout_s: float) -> None:
+    def wait(self, match: Callable[[str], bool], timeout_s: float) -> str:
         deadline = time.monotonic() + timeout_s
         with self._cond:
             while True:
@@ -227,7 +230,7 @@ class _Lines:
                     line = self._lines[self._seen]
                     self._seen += 1
                     if match(line):
-                        return
+                        return line
                 left = deadline - time.monotonic()
                 if left <= 0:
                     raise TimeoutError("MAVProxy: " + "".join(self._lines[-5:]))
@@ -294,6 +297,10 @@ def ours_fast(url: str, missions: list[Mission]) -> list[float]:
     return ours(url, missions, fast_recovery=True)
 
 
+def ours_spec(url: str, missions: list[Mission]) -> list[float]:
+    return ours(url, missions, fast_recovery=False)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[10, 100, 500, 1000])
@@ -303,14 +310,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--tools",
         nargs="+",
-        default=["ours", "fast", "MAVSDK", "MAVProxy"],
-        help="any of: ours, fast (ours with fast recovery), MAVSDK, MAVProxy",
+        default=["ours", "fast", "spec", "MAVSDK", "MAVProxy"],
+        help="any of: ours (defaults), fast (--fast-recovery), spec (--spec-timing), MAVSDK, MAVProxy",
     )
     args = parser.parse_args(argv)
 
     known = {
-        "ours": ("bcaca-mav", ours),
-        "fast": ("bcaca-mav, fast recovery", ours_fast),
+        "ours": ("bcaca-mav (defaults)", ours),
+        "fast": ("bcaca-mav --fast-recovery", ours_fast),
+        "spec": ("bcaca-mav --spec-timing", ours_spec),
         "MAVSDK": ("MAVSDK", mavsdk_upload),
         "MAVProxy": ("MAVProxy", mavproxy_upload),
     }
@@ -325,8 +333,8 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for n in args.sizes:
         for name, fn in tools.items():
-            if fn is ours_fast:
-                continue  # the same as plain on a clean link
+            if fn in (ours_fast, ours_spec):
+                continue  # the same as the defaults on a clean link
             try:
                 seconds = measure(fn, n, args.repeats)
                 rows.append((name, "loopback", n, seconds, n / seconds, ""))
