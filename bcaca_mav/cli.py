@@ -39,6 +39,7 @@ from bcaca_mav.fleet import DEFAULT_FLEET_SPEEDUP
 from bcaca_mav.grid import load_map_file
 from bcaca_mav.link.bridge import FenceBreach, ItemReached, OnFailure, Position, StatusText, TransferProgress
 from bcaca_mav.link.params import check_name
+from bcaca_mav.link.plan_cache import PlanCache, default_directory
 from bcaca_mav.link.plugins.param import parse_assignment
 from bcaca_mav.mission.formats.plan import write_plan
 from bcaca_mav.mission.formats.wpl import write_wpl
@@ -331,9 +332,14 @@ def add_link_options(p: argparse.ArgumentParser, *, required: bool, targets: boo
                        help="the vehicle's system id, when the link carries several (default: the first heard)")
         p.add_argument("--target-component", type=_system_id, metavar="N",
                        help="the autopilot's component id (default: that of the first heartbeat)")
-    p.add_argument("--fast-recovery", action="store_true",
-                   help="lossy radios: adapt transfer timeouts to the measured round trip and resend ahead "
-                        "(sends items before the vehicle asks; off by default)")
+    timing = p.add_mutually_exclusive_group()
+    timing.add_argument("--fast-recovery", dest="fast_recovery", action="store_const", const=True, default=None,
+                        help="round-trip timeouts and items sent ahead of the vehicle's requests on any firmware "
+                             "(default: on where the firmware takes them, ArduPilot and PX4, with a fall-back "
+                             "to the spec's timing if the vehicle rejects them)")
+    timing.add_argument("--spec-timing", dest="fast_recovery", action="store_const", const=False,
+                        help="the mission protocol spec's fixed timeouts (1.5 s, 250 ms per item), items only "
+                             "as the vehicle asks for them")
     p.add_argument("--allow-remote", action="store_true",
                    help="allow --connect to listen on an address other than loopback (udpin:0.0.0.0:PORT), "
                         "where other machines can reach it")
@@ -393,9 +399,11 @@ def _upload_bar() -> Callable[[TransferProgress], None]:
 
 
 def _connect(args: argparse.Namespace):
+    # Plans known on the vehicle by opaque id outlive the command (bcaca_mav.link.plan_cache).
     return connect(args.connect, timeout_s=args.heartbeat_timeout_s, signing_key=args.signing_key,
                    baud=args.baud, fast_recovery=args.fast_recovery, allow_remote=args.allow_remote,
-                   target_system=args.target_system, target_component=args.target_component)
+                   target_system=args.target_system, target_component=args.target_component,
+                   plan_cache=PlanCache(default_directory()))
 
 
 def _readback_text(report) -> str:

@@ -17,6 +17,7 @@ from bcaca_mav.config import MissionConfig, load_mission
 from bcaca_mav.errors import ConfigError, NoPathError, UnflyableError
 from bcaca_mav.geo import cell2geodetic, geodetic2cell
 from bcaca_mav.link.bridge import Bridge, FlightEvent, FlightReport, OnFailure, TransferProgress, UploadReport
+from bcaca_mav.link.plan_cache import PlanCache
 from bcaca_mav.mission.build import build_mission, flight_plan
 from bcaca_mav.mission.formats.geojson import write_geojson
 from bcaca_mav.mission.formats.plan import write_plan
@@ -120,12 +121,14 @@ def mission_from_file(path: str | Path, *, fence: bool = False, planner: str | N
 
 
 def connect(url: str, *, timeout_s: float = 10.0, signing_key: str | None = None, baud: int = 57600,
-            fast_recovery: bool = False, allow_remote: bool = False, target_system: int | None = None,
-            target_component: int | None = None) -> Bridge:
-    """``target_system`` / ``target_component`` pick one vehicle on a link that carries several."""
+            fast_recovery: bool | None = None, allow_remote: bool = False, target_system: int | None = None,
+            target_component: int | None = None, plan_cache: PlanCache | None = None) -> Bridge:
+    """``target_system`` / ``target_component`` pick one vehicle on a link that carries several.
+    ``fast_recovery``: None times transfers as the firmware tolerates, False the spec's timing
+    (Bridge.connect); ``plan_cache``: plans known on the vehicle (default: this session's)."""
     return Bridge.connect(url, timeout_s=timeout_s, signing_key=signing_key, baud=baud,
                           fast_recovery=fast_recovery, allow_remote=allow_remote,
-                          target_system=target_system, target_component=target_component)
+                          target_system=target_system, target_component=target_component, plan_cache=plan_cache)
 
 
 #: The bundled simulator's speed-up range (sim.SimulatorConfig checks the same).
@@ -194,7 +197,7 @@ def track_problem(flight: FlightReport, max_gap_s: float = MAX_TRACK_GAP_S) -> s
 
 def fly(config: MissionConfig, *, connect_url: str | None = None, fence: bool = False,
         speedup: float = DEFAULT_SIM_SPEEDUP, signing_key: str | None = None, timeout_s: float = 600.0,
-        fast_recovery: bool = False, heartbeat_timeout_s: float = 10.0, baud: int = 57600,
+        fast_recovery: bool | None = None, heartbeat_timeout_s: float = 10.0, baud: int = 57600,
         allow_remote: bool = False, arm_timeout_s: float = DEFAULT_ARM_TIMEOUT_S, verify: bool = True,
         on_upload: Callable[[TransferProgress], None] | None = None,
         on_failure: OnFailure | str = OnFailure.RESTORE, target_system: int | None = None,
