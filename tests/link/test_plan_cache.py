@@ -11,11 +11,10 @@ from dataclasses import replace
 from types import SimpleNamespace
 
 import pytest
-import sim
 from link_fakes import mission, wp
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
-from sim.codec import MissionAckMessage, MissionCountMessage
 
+import sim
 from bcaca_mav.errors import MissionTransferError
 from bcaca_mav.link.bridge import Bridge, UploadFailed
 from bcaca_mav.link.firmware import ARDUCOPTER, ARDUPLANE, GENERIC, PX4
@@ -24,6 +23,7 @@ from bcaca_mav.link.plugins.mission_raw import UPLOAD_ATTEMPTS, MissionRaw
 from bcaca_mav.link.results import MissionResult
 from bcaca_mav.link.transfer import Done, MissionDownloader, MissionUploader, opaque_id, opaque_ids
 from bcaca_mav.mission.items import MissionItem, MissionType
+from sim.codec import MissionAckMessage, MissionCountMessage
 
 MT = MissionType.MISSION
 

@@ -1,0 +1,50 @@
+"""The default timing through a lossy relay, per simulator flavour: every upload lands,
+items go ahead of the vehicle's requests, and the firmware is not found to refuse them."""
+
+from __future__ import annotations
+
+import pytest
+from lossy_relay import Faults, LossyRelay
+
+import sim
+from bcaca_mav.link.bridge import Bridge
+from bcaca_mav.link.firmware import ARDUCOPTER, PX4
+from bcaca_mav.mission.items import MissionItem, MissionType
+
+HOME = (47.397742, 8.545594, 488.0)
+FAULTS = Faults(drop=0.2, duplicate=0.05, reorder=0.05, delay_ms=1.0)
+
+
+def _items(n: int, profile) -> tuple[MissionItem, ...]:
+    home = (MissionItem(command=16, frame=0, x=473977420, y=85455940),) if profile.home_at_seq0 else ()
+    wps = tuple(MissionItem(command=16, frame=3, x=473977420 + 1000 * k, y=85455940, z=30.0 + k % 7)
+                for k in range(1, n + 1 - len(home)))
+    return tuple(profile.sendable(MissionType.MISSION, it) for it in home + wps)
+
+
+def _count_ahead(bridge: Bridge) -> list:
+    uploaders = []
+    make = bridge.mission_raw._uploader
+
+    def spy(mission_type, items):
+        up = make(mission_type, items)
+        uploaders.append(up)
+        return up
+
+    bridge.mission_raw._uploader = spy
+    return uploaders
+
+
+@pytest.mark.parametrize("firmware, profile", [("ardupilot", ARDUCOPTER), ("px4", PX4)])
+def test_defaults_through_the_relay_send_ahead_and_land(firmware, profile):
+    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware=firmware, home=HOME)
+    with sim.Simulator(cfg) as s, LossyRelay(s.address, up=FAULTS, down=FAULTS, seed=3) as relay, \
+            Bridge.connect(relay.url, timeout_s=10) as bridge:
+        uploaders = _count_ahead(bridge)
+        for n in (40, 25):
+            items = _items(n, profile)
+            bridge.upload_items(MissionType.MISSION, items)  # read back and compared, or it raises
+            held = s.vehicle().mission(MissionType.MISSION)
+            assert [(it.x, it.y) for it in held][len(held) - n + 1:] == [(it.x, it.y) for it in items][1:]
+        assert bridge.mission_raw.timing == (True, True) and not bridge.mission_raw.fallback
+        assert sum(up.sent_ahead for up in uploaders) > 0  # the firmware took items sent ahead
