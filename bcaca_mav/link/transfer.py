@@ -22,7 +22,9 @@ is not in the table for the current state is a :class:`LocalProtocolError`
 as it was. What the vehicle does wrong never raises: it ends the transfer with a
 :class:`Failed` event carrying a :class:`MissionTransferError`.
 
-Timing follows the spec: a message that needs an answer is resent when no
+Timing follows the spec unless ``fast_recovery`` (the bridge's default where the
+firmware tolerates it, see bcaca_mav.link.firmware.TransferTiming; described below
+at _sample_rtt): a message that needs an answer is resent when no
 answer came within ``timeout_s`` (1.5 s) or, while items flow, ``item_timeout_s``
 (0.25 s). The transfer fails with TIMEOUT after ``retries`` (5) resends without
 an answer if nothing at all came from the vehicle while they went out, nor for
@@ -357,7 +359,8 @@ class _Transfer:
             self._deadline = None
             self._pending = None
 
-    # Fast recovery (off by default; the spec's fixed timeouts otherwise). While
+    # Fast recovery (off unless asked for here, the spec's fixed timeouts otherwise; the
+    # bridge asks for it where the firmware tolerates it, FirmwareProfile.transfer). While
     # items flow, the wait for the next answer adapts to the measured round trip
     # (the smoothed RTT plus four deviations, RFC 6298 style, doubled at
     # each resend, never above item_timeout_s, and only waits at that cap use up
