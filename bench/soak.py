@@ -25,11 +25,13 @@ simulator (ArduPilot flavour, in its own process) and a fresh lossy relay
 (tests/reliability/lossy_relay.py, the simulator's fault model on a UDP
 forwarder) stand between the bridge and the vehicle; the relay drops,
 duplicates, reorders and delays packets in both directions.
-Each upload is a random plan: mission, fence or rally, 1 to 700 items, random
-contents within range, every field ArduCopter keeps in the form it keeps it
-(FirmwareProfile.sendable), so that what the vehicle must hold is known exactly.
-``Bridge.upload_items`` sends it through the relay with read-back, as a user's
-upload does (previous plan read first; a failure that leaves a mix restored);
+Each upload is a random plan: mission, fence or rally, 1 to 700 items (a fence
+at most 70, rally points 46: what ArduPilot takes), random contents within range,
+every field ArduCopter keeps in the form it keeps it (FirmwareProfile.sendable),
+so that what the vehicle must hold is known exactly. ``Bridge.upload_items``
+sends it through the relay with read-back, as a user's upload does (previous
+plan read first, unless known by its opaque id; a failure that leaves a mix
+restored);
 then a second bridge, on a clean link straight to the vehicle with another
 system id, downloads what the vehicle holds, and the upload is classified:
 
@@ -92,6 +94,10 @@ M = mavlink
 HOME = (-35.363262, 149.165237, 584.0)
 MAX_ITEMS = 700
 VEHICLE_CAPACITY = 2000  # above MAX_ITEMS: every plan fits, so a failure is the link's
+# What ArduPilot takes of each type (SITL 4.8: "Only 70 items" for a fence, "Only 46" for
+# rally points; the simulator's ArduPilot flavour follows): plans are cut to that, so that
+# a NO_SPACE is never taken for a failure of the link.
+CAPACITY = {MissionType.MISSION: MAX_ITEMS, MissionType.FENCE: 70, MissionType.RALLY: 46}
 # An upload that has not returned after this long is a hang.
 HANG_S = 600.0
 
@@ -168,10 +174,11 @@ def _rally(rng: np.random.Generator, n: int) -> list[MissionItem]:
 
 
 def random_plan(rng: np.random.Generator, max_items: int = MAX_ITEMS) -> tuple[MissionType, tuple[MissionItem, ...]]:
-    """A plan the vehicle must accept: a random type, 1 to max_items items (ArduPilot: seq 0 is home),
+    """A plan the vehicle must accept: a random type, 1 to max_items items (fences and rally
+    points at most what ArduPilot takes; ArduPilot: seq 0 is home),
     every kept field as the vehicle keeps it (dropped ones random)."""
     mission_type = MissionType(int(rng.integers(0, 3)))
-    n = int(rng.integers(1, max_items + 1))
+    n = min(int(rng.integers(1, max_items + 1)), CAPACITY[mission_type])
     make = {MissionType.MISSION: _mission, MissionType.FENCE: _fence, MissionType.RALLY: _rally}[mission_type]
     return mission_type, tuple(PROFILE.sendable(mission_type, item) for item in make(rng, n))
 
