@@ -48,3 +48,27 @@ def test_defaults_through_the_relay_send_ahead_and_land(firmware, profile):
             assert [(it.x, it.y) for it in held][len(held) - n + 1:] == [(it.x, it.y) for it in items][1:]
         assert bridge.mission_raw.timing == (True, True) and not bridge.mission_raw.fallback
         assert sum(up.sent_ahead for up in uploaders) > 0  # the firmware took items sent ahead
+
+
+def test_an_accepted_upload_whose_read_back_fails_once_is_read_again():
+    """Soak: ArduPilot's ERROR for an item of the upload that arrived late ended the read-back."""
+    from bcaca_mav.errors import MissionTransferError
+    from bcaca_mav.link.results import MissionResult
+
+    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=HOME)
+    with sim.Simulator(cfg) as s, Bridge.connect(s.connect_url, timeout_s=10) as bridge:
+        raw = bridge.mission_raw
+        real, failures = raw.download_items, []
+
+        def flaky(mission_type=MissionType.MISSION, **kw):
+            if kw.get("patience", 1) > 1 and not failures:
+                failures.append(mission_type)
+                raise MissionTransferError("mission download failed at item 1: the vehicle answered ERROR",
+                                           result=MissionResult.ERROR, mission_type=mission_type, phase="items")
+            return real(mission_type, **kw)
+
+        raw.download_items = flaky
+        items = _items(12, ARDUCOPTER)
+        raw.upload_items(MissionType.MISSION, items)  # no UploadFailed
+        assert failures == [MissionType.MISSION]
+        assert [(it.x, it.y) for it in s.vehicle().mission(MissionType.MISSION)][1:] == [(it.x, it.y) for it in items][1:]

@@ -295,7 +295,14 @@ class MissionRaw:
         try:
             got = self.download_items(mission_type, patience=READBACK_PATIENCE)
         except MissionTransferError as err:
-            raise self._recover(err, mission_type, previous, items, None, on_failure) from None
+            # The vehicle accepted the upload; a read-back that failed (ArduPilot answers
+            # ERROR to items of the upload that the link delivered late, which a burst of
+            # items sent ahead makes likelier: soak) is read once more, and a whole
+            # read-back that matches is the verification.
+            got = self._read_quietly(mission_type)
+            if got is None or not compare(items, got, self._loop.profile, mission_type).matches:
+                raise self._recover(err, mission_type, previous, items, got, on_failure) from None
+            log.warning("%s; read again, the vehicle holds the upload", err)
         comparison = compare(items, got, self._loop.profile, mission_type)
         if not comparison.matches:
             raise self._recover(_mismatch(comparison), mission_type, previous, items, got, on_failure) from None
