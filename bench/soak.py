@@ -173,12 +173,14 @@ def _rally(rng: np.random.Generator, n: int) -> list[MissionItem]:
                         x=(p := _position(rng))[0], y=p[1], z=p[2]) for _ in range(n)]
 
 
-def random_plan(rng: np.random.Generator, max_items: int = MAX_ITEMS) -> tuple[MissionType, tuple[MissionItem, ...]]:
+def random_plan(rng: np.random.Generator, max_items: int = MAX_ITEMS, min_items: int = 1,
+                types: tuple[MissionType, ...] = tuple(MissionType)) -> tuple[MissionType, tuple[MissionItem, ...]]:
     """A plan the vehicle must accept: a random type, 1 to max_items items (fences and rally
     points at most what ArduPilot takes; ArduPilot: seq 0 is home),
     every kept field as the vehicle keeps it (dropped ones random)."""
-    mission_type = MissionType(int(rng.integers(0, 3)))
-    n = min(int(rng.integers(1, max_items + 1)), CAPACITY[mission_type])
+    drawn = int(rng.integers(0, 3))
+    mission_type = MissionType(drawn) if MissionType(drawn) in types else types[drawn % len(types)]
+    n = min(int(rng.integers(min_items, max_items + 1)), CAPACITY[mission_type])
     make = {MissionType.MISSION: _mission, MissionType.FENCE: _fence, MissionType.RALLY: _rally}[mission_type]
     return mission_type, tuple(PROFILE.sendable(mission_type, item) for item in make(rng, n))
 
@@ -247,6 +249,8 @@ class SoakOptions:
     reorder_hold_ms: tuple[float, float] = (5.0, 30.0)
     fast_recovery: bool | None = None  # None: the bridge's default; True: forced; False: the spec's
     max_items: int = MAX_ITEMS
+    min_items: int = 1
+    types: tuple[MissionType, ...] = tuple(MissionType)
 
 
 @dataclass
@@ -380,7 +384,7 @@ def soak_rate(drop: float, uploads: int, rng: np.random.Generator, options: Soak
                 Bridge.connect(relay.url, timeout_s=10.0, fast_recovery=options.fast_recovery) as lossy:
             held = {mt: _download_when_free(clean, mt) for mt in MissionType}
             for _ in range(uploads):
-                mission_type, items = random_plan(rng, options.max_items)
+                mission_type, items = random_plan(rng, options.max_items, options.min_items, options.types)
                 relay.mark()
                 t0 = time.perf_counter()
                 error = _upload(lossy, mission_type, items)
@@ -615,6 +619,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--reorder", type=float, default=5.0, help="reorder rate in %% each way (default 5)")
     p.add_argument("--delay-ms", type=float, default=1.0, help="one-way delay (default 1)")
     p.add_argument("--max-items", type=int, default=MAX_ITEMS, help=f"largest plan (default {MAX_ITEMS})")
+    p.add_argument("--min-items", type=int, default=1, help="smallest plan (default 1)")
+    p.add_argument("--types", nargs="+", choices=[t.name.lower() for t in MissionType],
+                   default=[t.name.lower() for t in MissionType], help="plan types drawn (default all three)")
     timing = p.add_mutually_exclusive_group()
     timing.add_argument("--fast-recovery", dest="timing", action="store_const", const=True, default=None,
                         help="round-trip timing and send-ahead forced on (default: as the firmware tolerates)")
@@ -631,7 +638,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("-v", "--verbose", action="store_true", help="print every upload")
     args = p.parse_args(argv)
     options = SoakOptions(duplicate=args.duplicate / 100, reorder=args.reorder / 100, delay_ms=args.delay_ms,
-                          fast_recovery=args.timing, max_items=args.max_items)
+                          fast_recovery=args.timing, max_items=args.max_items, min_items=args.min_items,
+                          types=tuple(MissionType[t.upper()] for t in args.types))
     print(machine())
     if args.tools is not None:
         tools = list(args.tools) or list(TOOLS)
@@ -648,7 +656,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"uploads {args.uploads}, seed {args.seed}, drop rates {', '.join(f'{100 * r:g} %' for r in args.rates)}; "
           f"each way: duplicate {args.duplicate:g} %, reorder {args.reorder:g} % "
           f"(held {'-'.join(f'{v:g}' for v in options.reorder_hold_ms)} ms), "
-          f"delay {args.delay_ms:g} ms; plans 1-{args.max_items} items, "
+          f"delay {args.delay_ms:g} ms; plans ({', '.join(args.types)}) {args.min_items}-{args.max_items} items, "
           f"{ {None: 'default timing', True: 'fast recovery forced', False: 'the spec timing'}[args.timing]}; vehicle: "
           f"{'ArduCopter SITL' if args.sitl else where}", flush=True)
     started = time.monotonic()
