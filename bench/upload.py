@@ -90,6 +90,10 @@ class SimProcess:
             self.stop()
             raise RuntimeError(f"the simulator did not start: {line.strip()}")
         self.connect_url = found.group(1)
+        # The ArduPilot flavour answers NO_SPACE ("Only 0 items") for its first seconds, as
+        # ArduPilot does: no tool is timed before the vehicle takes uploads.
+        with Bridge.connect(self.connect_url, timeout_s=10.0, source_system=254) as bridge:
+            bridge.wait_until_booted()
 
     def stored(self) -> int:
         with Bridge.connect(self.connect_url, timeout_s=10.0, source_system=254) as bridge:

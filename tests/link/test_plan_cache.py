@@ -249,3 +249,11 @@ def test_a_failure_after_a_skipped_read_restores_the_cached_plan(simulator):
         assert failed.value.outcome.action == "restored"
         after = bridge.download_items(MT)
         assert after[1:] == before[1:]
+
+
+def test_an_upload_without_read_back_is_known_as_the_firmware_keeps_it(simulator):
+    with Bridge.connect(simulator.connect_url, timeout_s=10) as bridge:
+        bridge.upload_items(MT, _items(8), verify=False)
+        asked = _reads(bridge)
+        bridge.upload_items(MT, _items(5, z=40.0))
+        assert asked == ["count only", 5]

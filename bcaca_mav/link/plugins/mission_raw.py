@@ -291,6 +291,11 @@ class MissionRaw:
             raise self._recover(err, mission_type, previous, items, got, on_failure) from None
         opaque_id = outcome
         if not verify:
+            # Not read back: what the vehicle holds under the id its ACK carried is what the
+            # firmware profile says it makes of the items (the model every read-back is
+            # checked against), so that the next upload need not read it either.
+            stored = tuple(self._loop.profile.stored(mission_type, item).item for item in items)
+            self.plan_cache.put(key, mission_type, opaque_id, stored)
             return opaque_id, None
         try:
             got = self.download_items(mission_type, patience=READBACK_PATIENCE)
