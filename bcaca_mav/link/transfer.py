@@ -672,6 +672,11 @@ class MissionUploader(_Transfer):
         return self._fail(result, f"{self._what} failed{self._where()}: {text}; it did not accept the new items")
 
     @property
+    def all_requested(self) -> bool:
+        """The vehicle asked for every item (whatever it then made of them)."""
+        return self._n_requested == self.total
+
+    @property
     def sent_all(self) -> bool:
         """Every item went out at least once: the vehicle may hold them all, whatever it said."""
         return self._n_sent == self.total

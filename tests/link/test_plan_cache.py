@@ -112,7 +112,8 @@ def _rejecting_send_ahead(raw: MissionRaw, seen: list):
         seen.append(machine.send_ahead and machine.fast_recovery)
         if machine.send_ahead and machine.fast_recovery:
             machine.sent_ahead = 3
-            raise MissionTransferError("cancelled", result=MissionResult.OPERATION_CANCELLED, mission_type=MT)
+            raise MissionTransferError("cancelled", result=MissionResult.OPERATION_CANCELLED, mission_type=MT,
+                                       stopped_at=len(seen))  # where the losses happened: varies
         return Done(opaque_id=7)
 
     raw._run = run
@@ -257,3 +258,19 @@ def test_an_upload_without_read_back_is_known_as_the_firmware_keeps_it(simulator
         asked = _reads(bridge)
         bridge.upload_items(MT, _items(5, z=40.0))
         assert asked == ["count only", 5]
+
+
+def test_an_item_refused_at_the_same_place_every_time_is_not_taken_for_send_ahead():
+    """SITL soak: ArduPilot's fence check answered ERROR at the last item of every attempt."""
+    raw = MissionRaw(_loop(ARDUCOPTER), fast_recovery=None)
+    calls = []
+
+    def run(machine, on_progress=None):
+        calls.append(machine.send_ahead)
+        machine.sent_ahead = 2
+        raise MissionTransferError("rejected", result=MissionResult.ERROR, mission_type=MT, stopped_at=2)
+
+    raw._run = run
+    _, outcome = raw._upload_attempts(MT, tuple(mission(3)), None)
+    assert isinstance(outcome, MissionTransferError)
+    assert calls == [True] * UPLOAD_ATTEMPTS and not raw.fallback and raw.timing == (True, True)

@@ -326,24 +326,30 @@ class MissionRaw:
         attempt = 1
         attempts = UPLOAD_ATTEMPTS
         ahead_failures = 0
+        stops: set[int | None] = set()  # where the attempts that sent items ahead stopped
         while True:
             uploader = self._uploader(mission_type, items)
             try:
                 return uploader, self._run(uploader, on_progress).opaque_id
             except MissionTransferError as err:
                 restartable = err.result in _RESTARTABLE
-                if uploader.sent_ahead and err.result in _AHEAD_SUSPECT:
+                if uploader.sent_ahead and err.result in _AHEAD_SUSPECT and not uploader.all_requested:
                     # Maybe the items sent ahead: tried again, and after UPLOAD_ATTEMPTS
-                    # such endings in a row once more with the spec's timing.
+                    # such endings in a row once more with the spec's timing. Not when the
+                    # vehicle had asked for every item (it judged the whole plan: ArduPilot's
+                    # fence check answers ERROR at the end), nor when every attempt stopped
+                    # at the same item (that item is refused, however it is sent).
                     restartable = True
                     ahead_failures += 1
-                    if ahead_failures >= UPLOAD_ATTEMPTS and attempt == attempts:
+                    stops.add(err.stopped_at)
+                    if ahead_failures >= UPLOAD_ATTEMPTS and attempt == attempts and len(stops) > 1:
                         attempts += self._fall_back(
                             f"{ahead_failures} uploads in a row ended {err.result.name} with items sent ahead "
                             "of the vehicle's requests"
                         )
                 else:
                     ahead_failures = 0
+                    stops.clear()
                 if self._still_booting(err) and attempt < attempts:
                     # ArduPilot answers NO_SPACE ("Only 0 items are supported") to every
                     # upload in its first seconds: a vehicle just started is waited for.
