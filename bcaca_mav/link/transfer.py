@@ -388,7 +388,11 @@ class _Transfer:
     def _wait_range_s(self) -> tuple[float, float]:
         """Fast recovery's first wait and its cap in the current phase."""
         cap = self.timeout_s if self._phase in ("count", "list") else self.item_timeout_s
-        if self._srtt_s is None:
+        if self._srtt_s is None or self._phase == "count":
+            # MISSION_COUNT is never resent sooner than the spec's item timeout: ArduPilot
+            # starts the upload again at every copy, and one the link holds back past the
+            # upload's end leaves the vehicle in an upload nobody sends (DENIED to every
+            # transfer until its own 8 s timeout: soak at 20 % loss with reordering).
             return self.item_timeout_s, cap
         rto = max(MIN_FAST_TIMEOUT_S, self._srtt_s + max(4 * self._rttvar_s, FAST_TIMEOUT_JITTER_S))
         return min(rto, self.item_timeout_s), cap

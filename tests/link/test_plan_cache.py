@@ -274,3 +274,16 @@ def test_an_item_refused_at_the_same_place_every_time_is_not_taken_for_send_ahea
     _, outcome = raw._upload_attempts(MT, tuple(mission(3)), None)
     assert isinstance(outcome, MissionTransferError)
     assert calls == [True] * UPLOAD_ATTEMPTS and not raw.fallback and raw.timing == (True, True)
+
+
+def test_mission_count_is_never_resent_sooner_than_the_spec_item_timeout():
+    """ArduPilot restarts an upload at every MISSION_COUNT: a copy held back by the link
+    past the upload's end left it busy (DENIED) for its own 8 s (soak)."""
+    up = MissionUploader(mission(5), MT, 1, 1, fast_recovery=True, rtt=(0.003, 0.001))
+    up.start(0.0)
+    assert up.deadline == pytest.approx(0.25)
+    assert [m.get_type() for m in up.poll(0.25)] == ["MISSION_COUNT"]
+    assert up.deadline >= 0.25 + 0.25
+    down = MissionDownloader(MT, 1, 1, fast_recovery=True, rtt=(0.003, 0.001))
+    down.start(0.0)
+    assert down.deadline < 0.05  # a repeated MISSION_REQUEST_LIST is harmless: the round trip

@@ -81,9 +81,14 @@ def test_the_round_trip_carries_over_to_the_next_transfer() -> None:
     blind = MissionUploader([_wp(0)], fast_recovery=True)
     blind.start(0.0)
     assert blind.deadline == DEFAULT_ITEM_TIMEOUT_S
-    measured = MissionUploader([_wp(0)], fast_recovery=True, rtt=(0.003, 0.001))
+    measured = MissionDownloader(MissionType.MISSION, fast_recovery=True, rtt=(0.003, 0.001))
     measured.start(0.0)
     assert measured.deadline <= 0.011
+    # But MISSION_COUNT: ArduPilot restarts an upload at every copy, and one the link held
+    # back past the upload's end left it busy for 8 s (soak), so never sooner than the spec's.
+    counted = MissionUploader([_wp(0)], fast_recovery=True, rtt=(0.003, 0.001))
+    counted.start(0.0)
+    assert counted.deadline == DEFAULT_ITEM_TIMEOUT_S
     with ScriptedVehicle() as vehicle, Bridge.connect(vehicle.url, timeout_s=3.0, fast_recovery=True) as bridge:
         bridge.upload_items(MissionType.MISSION, [_wp(0), _wp(1)])
         assert bridge.mission_raw._rtt is not None and bridge.mission_raw._rtt[0] < 0.05

@@ -46,6 +46,8 @@ BOOT_TEXT_WAIT_S = 0.2
 UPLOAD_ATTEMPTS = 3
 #: Between read-backs a busy vehicle denied (its own timer runs; nothing to wait on but time).
 DENIED_WAIT_S = 0.2
+#: The least time a patient transfer waits out DENIED (ArduPilot cancels a stale upload after 8 s).
+DENIED_PATIENCE_S = 12.0
 _RESTARTABLE = frozenset({MissionResult.OPERATION_CANCELLED, MissionResult.ERROR})
 #: Endings of an upload that items sent ahead of the vehicle's requests may have caused.
 #: When every attempt of one upload ends so (UPLOAD_ATTEMPTS of them), the session falls
@@ -327,6 +329,9 @@ class MissionRaw:
         attempts = UPLOAD_ATTEMPTS
         ahead_failures = 0
         stops: set[int | None] = set()  # where the attempts that sent items ahead stopped
+        # The spec's timing keeps its answer to DENIED: at once for an upload.
+        denied_until = time.monotonic() + (_denied_patience_s(self.transfer_options, READBACK_PATIENCE, True)
+                                           if self.timing[0] else 0.0)
         while True:
             uploader = self._uploader(mission_type, items)
             try:
@@ -350,6 +355,12 @@ class MissionRaw:
                 else:
                     ahead_failures = 0
                     stops.clear()
+                if err.result is MissionResult.DENIED and err.phase == "count" and time.monotonic() < denied_until:
+                    # Busy in another transfer before anything was written (a stale upload of
+                    # ours, restarted by a late MISSION_COUNT copy): waited out, as a read is.
+                    log.info("%s upload denied: the vehicle is busy; asking again", mission_type.name.lower())
+                    time.sleep(DENIED_WAIT_S)
+                    continue
                 if self._still_booting(err) and attempt < attempts:
                     # ArduPilot answers NO_SPACE ("Only 0 items are supported") to every
                     # upload in its first seconds: a vehicle just started is waited for.
@@ -433,7 +444,7 @@ class MissionRaw:
 
     def _download(self, mission_type: MissionType, on_progress, patience: int, known_opaque_id: int) -> Done:
         options = {**self.transfer_options, "retries": self.transfer_options["retries"] * patience}
-        deadline = time.monotonic() + self.transfer_options["timeout_s"] * self.transfer_options["retries"]
+        deadline = time.monotonic() + _denied_patience_s(self.transfer_options, patience, self.timing[0])
         while True:
             downloader = MissionDownloader(
                 mission_type,
@@ -634,6 +645,15 @@ class MissionRaw:
             rtt=self._rtt,
             **self.transfer_options,
         )
+
+
+def _denied_patience_s(options: dict, patience: int, adaptive: bool) -> float:
+    """How long a DENIED (the vehicle busy in another transfer) is waited out: the spec's
+    retries, and with patience and the default timing at least ArduPilot's own 8 s upload
+    timeout and a margin (a stale upload, restarted by a late copy of MISSION_COUNT, ends
+    only then)."""
+    spec_s = options["timeout_s"] * options["retries"]
+    return spec_s if patience <= 1 or not adaptive else max(spec_s, DENIED_PATIENCE_S)
 
 
 def _home_item(mission: Mission) -> MissionItem:
