@@ -72,3 +72,25 @@ def test_an_accepted_upload_whose_read_back_fails_once_is_read_again():
         raw.upload_items(MissionType.MISSION, items)  # no UploadFailed
         assert failures == [MissionType.MISSION]
         assert [(it.x, it.y) for it in s.vehicle().mission(MissionType.MISSION)][1:] == [(it.x, it.y) for it in items][1:]
+
+
+def test_an_upload_whose_last_attempt_failed_but_an_earlier_landed_is_verified():
+    """Soak: an attempt landed with its ACK lost; the next attempt's MISSION_COUNT got
+    ArduPilot's ERROR for a late item of it. The read-back decides, whatever was sent."""
+    from bcaca_mav.errors import MissionTransferError
+    from bcaca_mav.link.results import MissionResult
+    from bcaca_mav.link.transfer import MissionUploader
+
+    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=HOME)
+    items = _items(12, ARDUCOPTER)
+    with sim.Simulator(cfg) as s, Bridge.connect(s.connect_url, timeout_s=10) as bridge:
+        raw = bridge.mission_raw
+        raw.upload_items(MissionType.MISSION, items)
+
+        def failed_at_count(mission_type, sent, on_progress):
+            err = MissionTransferError("mission upload failed (count): the vehicle rejected it: ERROR",
+                                       result=MissionResult.ERROR, mission_type=mission_type, phase="count")
+            return MissionUploader(sent, mission_type), err
+
+        raw._upload_attempts = failed_at_count
+        raw.upload_items(MissionType.MISSION, items)  # no UploadFailed: the vehicle holds them

@@ -281,11 +281,12 @@ class MissionRaw:
         if isinstance(outcome, MissionTransferError):
             err = outcome
             got = self._read_quietly(mission_type)
-            if got is not None and uploader.sent_all:
-                # Every item went out: only the final ACK may have gone missing (items sent
-                # ahead with fast recovery can complete an upload unasked; ArduPilot answers
-                # the resent last item with ERROR once it has stored them all): the
-                # read-back decides.
+            if got is not None:
+                # Only the final ACK may have gone missing, of this attempt or of an earlier
+                # one (items sent ahead can complete an upload unasked; ArduPilot answers the
+                # resent last item with ERROR once it has stored them all, and a late item
+                # of an attempt that did land with ERROR to the next one's MISSION_COUNT:
+                # soak): the read-back decides.
                 comparison = compare(items, got, self._loop.profile, mission_type)
                 if comparison.matches:
                     log.warning("%s; the read-back matches the upload, so it did land", err)
