@@ -356,9 +356,10 @@ class MissionRaw:
                 else:
                     ahead_failures = 0
                     stops.clear()
-                if err.result is MissionResult.DENIED and err.phase == "count" and time.monotonic() < denied_until:
-                    # Busy in another transfer before anything was written (a stale upload of
-                    # ours, restarted by a late MISSION_COUNT copy): waited out, as a read is.
+                if err.result is MissionResult.DENIED and time.monotonic() < denied_until:
+                    # Busy in another transfer (a stale upload of ours, restarted by a late
+                    # MISSION_COUNT copy; the refusal may come at the count or at item 0):
+                    # waited out, as a read is; what a restart leaves is read back anyway.
                     log.info("%s upload denied: the vehicle is busy; asking again", mission_type.name.lower())
                     time.sleep(DENIED_WAIT_S)
                     continue
