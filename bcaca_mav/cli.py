@@ -40,6 +40,7 @@ from bcaca_mav.grid import load_map_file
 from bcaca_mav.link.bridge import FenceBreach, ItemReached, OnFailure, Position, StatusText, TransferProgress
 from bcaca_mav.link.options import LinkOptions
 from bcaca_mav.link.params import check_name
+from bcaca_mav.link.plan_cache import default_directory
 from bcaca_mav.link.plugins.param import parse_assignment
 from bcaca_mav.mission.formats.plan import write_plan
 from bcaca_mav.mission.formats.wpl import write_wpl
@@ -333,9 +334,14 @@ def add_link_options(p: argparse.ArgumentParser, *, required: bool, targets: boo
                        help="the vehicle's system id, when the link carries several (default: the first heard)")
         p.add_argument("--target-component", type=_system_id, metavar="N",
                        help="the autopilot's component id (default: that of the first heartbeat)")
-    p.add_argument("--fast-recovery", action="store_true",
-                   help="lossy radios: adapt transfer timeouts to the measured round trip and resend ahead "
-                        "(sends items before the vehicle asks; off by default)")
+    timing = p.add_mutually_exclusive_group()
+    timing.add_argument("--fast-recovery", dest="fast_recovery", action="store_const", const=True, default=None,
+                        help="round-trip timeouts and items sent ahead of the vehicle's requests on any firmware "
+                             "(default: on where the firmware takes them, ArduPilot and PX4, with a fall-back "
+                             "to the spec's timing if the vehicle rejects them)")
+    timing.add_argument("--spec-timing", dest="fast_recovery", action="store_const", const=False,
+                        help="the mission protocol spec's fixed timeouts (1.5 s, 250 ms per item), items only "
+                             "as the vehicle asks for them")
     p.add_argument("--allow-remote", action="store_true",
                    help="allow --connect to listen on an address other than loopback (udpin:0.0.0.0:PORT), "
                         "where other machines can reach it")
@@ -399,7 +405,9 @@ def link_options(args: argparse.Namespace) -> LinkOptions:
     return LinkOptions(connect_url=args.connect, baud=args.baud, heartbeat_timeout_s=args.heartbeat_timeout_s,
                        signing_key=args.signing_key, fast_recovery=args.fast_recovery,
                        allow_remote=args.allow_remote, target_system=getattr(args, "target_system", None),
-                       target_component=getattr(args, "target_component", None))
+                       target_component=getattr(args, "target_component", None),
+                       # Plans known on the vehicle by opaque id outlive the command.
+                       plan_cache_dir=default_directory())
 
 
 def flight_options(args: argparse.Namespace) -> FlightOptions:
