@@ -19,7 +19,7 @@ MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 
 
 def test_every_row_with_a_key_names_a_mission_file_key():
-    from bcaca_mav.config import _COPTER_KEYS, _PLANE_KEYS
+    from bcaca_mav.mission_file import _COPTER_KEYS, _PLANE_KEYS
 
     for (_, kind), rows in FLIGHT_PARAMS.items():
         known = set(_PLANE_KEYS if kind == "plane" else _COPTER_KEYS) | {"cruise_speed_m_s", "takeoff_alt_m"}
