@@ -237,7 +237,8 @@ class _Lines:
                         return line
                 left = deadline - time.monotonic()
                 if left <= 0:
-                    raise TimeoutError("MAVProxy: " + "".join(self._lines[-5:]))
+                    last = self._lines[-1].strip() if self._lines else "nothing"
+                    raise TimeoutError(f"MAVProxy: no matching line in {timeout_s:.0f} s; its last: {last}")
                 self._cond.wait(left)
 
 
@@ -281,6 +282,11 @@ def wire_bytes_per_upload(n: int) -> int:
 
 
 # -- the run --------------------------------------------------------------------------
+
+
+def _one_line(exc: BaseException, width: int = 80) -> str:
+    """An error as one short line, for a table cell."""
+    return " ".join(str(exc).split())[:width].replace("|", "/")
 
 
 def measure(tool: Callable, n: int, repeats: int, **faults) -> float:
@@ -343,7 +349,7 @@ def main(argv: list[str] | None = None) -> int:
                 seconds = measure(fn, n, args.repeats)
                 rows.append((name, "loopback", n, seconds, n / seconds, ""))
             except Exception as exc:  # a third-party tool failing is a result too
-                rows.append((name, "loopback", n, None, None, f"failed: {str(exc)[:60]}"))
+                rows.append((name, "loopback", n, None, None, f"failed: {_one_line(exc)}"))
     radio = {"baud": RADIO_BAUD, "drop": RADIO_LOSS}
     for n in args.radio_sizes:
         limit_s = wire_bytes_per_upload(n) * 10 / RADIO_BAUD
@@ -353,7 +359,7 @@ def main(argv: list[str] | None = None) -> int:
                 share = f"{limit_s / seconds:.0%} of link-limited ({n / limit_s:.0f} items/s)"
                 rows.append((name, "57600 baud, 5 % loss", n, seconds, n / seconds, share))
             except Exception as exc:
-                rows.append((name, "57600 baud, 5 % loss", n, None, None, f"failed: {str(exc)[:60]}"))
+                rows.append((name, "57600 baud, 5 % loss", n, None, None, f"failed: {_one_line(exc)}"))
 
     print(f"Mission upload to the bundled simulator ({os.cpu_count()} cores, median of {args.repeats} on loopback, "
           f"{args.radio_repeats} on the radio)\n")
