@@ -67,6 +67,7 @@ from bcaca_mav.errors import ConfigError, NoPathError, TurnLimitError, Unflyable
 from bcaca_mav.geo import FLAT_MAP_LIMIT_M, cell2enu, cell2geodetic, check_geo, leg_enu, map_extent_m
 from bcaca_mav.grid import Cell
 from bcaca_mav.mission.coords import NAV_POSITION_COMMANDS, deg_to_e7
+from bcaca_mav.mission.enu import bearing_deg, turn_deg
 from bcaca_mav.mission.fence import fence_items
 from bcaca_mav.mission.items import Firmware, Mission, MissionItem
 from bcaca_mav.mission.obstacles import MapObstacles, cell_xy, xy_cell
@@ -111,12 +112,8 @@ def turn_angles_deg(lat_deg, lon_deg, alt_m: float = 0.0) -> np.ndarray:
         return np.zeros(0)
     e_in, n_in = leg_enu(lat[1:-1], lon[1:-1], lat[:-2], lon[:-2], alt_m)   # vertex -> previous
     e_out, n_out = leg_enu(lat[1:-1], lon[1:-1], lat[2:], lon[2:], alt_m)   # vertex -> next
-    if np.any(np.hypot(e_in, n_in) == 0) or np.any(np.hypot(e_out, n_out) == 0):
-        raise ValueError("a polyline with two equal consecutive points has no turn angle there")
     # The incoming direction is vertex - previous, i.e. minus (e_in, n_in).
-    cross = (-e_in) * n_out - (-n_in) * e_out
-    dot = (-e_in) * e_out + (-n_in) * n_out
-    return np.degrees(np.abs(np.arctan2(cross, dot)))
+    return turn_deg(-e_in, -n_in, e_out, n_out)
 
 
 def _legs(lat_deg, lon_deg, alt_m: float) -> tuple[np.ndarray, np.ndarray]:
@@ -135,8 +132,7 @@ def leg_lengths_m(lat_deg, lon_deg, alt_m: float = 0.0) -> np.ndarray:
 
 def leg_bearings_deg(lat_deg, lon_deg, alt_m: float = 0.0) -> np.ndarray:
     """Compass bearing of each leg at its start (0 = north, clockwise), shape (n - 1,)."""
-    e, n = _legs(lat_deg, lon_deg, alt_m)
-    return np.degrees(np.arctan2(e, n)) % 360.0
+    return bearing_deg(*_legs(lat_deg, lon_deg, alt_m))
 
 
 def rounding_tolerance_deg(leg_in_m, leg_out_m) -> np.ndarray:
