@@ -1,21 +1,28 @@
 """A planned grid path -> a turn-limited waypoint mission with MAVLink meaning.
 
 Waypoints sit at cell centres where the path changes direction (straight runs
-of cells are merged), plus the start and the goal. The turn at every waypoint,
-the angle between the leg flown into it and the leg flown out of it, is
-measured on the geodetic legs (each leg as east/north in the tangent plane at
-the waypoint, pymap3d) and must not exceed ``vehicle.max_turn_deg``; otherwise
-`TurnLimitError` names the waypoint and its angle. Nothing is smoothed or
-dropped to make a path fit: a path that turns too sharply is refused.
+of cells are merged), plus the start and the goal. From the path to the items
+the builder works in one local frame, metres east and north of the geo origin
+(bcaca_mav.mission.enu), where the grid is flat. The track is predicted on
+that plane in the grid's own axes, map metres (bcaca_mav.mission.obstacles,
+where the obstacles are), and a landing's approach point joins the waypoints
+in the local frame. Latitude/longitude are made once, where the items are
+made. The turn at every waypoint, the angle between the leg flown into it
+and the leg flown out of it, must not exceed ``vehicle.max_turn_deg``;
+otherwise `TurnLimitError` names the waypoint and its angle. Nothing is
+smoothed or dropped to make a path fit: a path that turns too sharply is
+refused.
 
-Grid turns are whole multiples of 45 degrees; on the Earth they come out a
-little off (the flat map bends over the ellipsoid: ~1e-4 degrees at 10 km from
-the origin), so the check allows `TURN_TOLERANCE_DEG`, far below the 45
-degrees between two possible grid turns. The check runs on the cell centres'
-exact latitudes/longitudes; the items then carry them rounded to 1e-7 degrees
-(at most `E7_ROUNDING_M` away), which can change a turn by up to
-:func:`rounding_tolerance_deg` (at most 0.18 degrees between 10 m legs), too little
-to matter to a vehicle that accepts a waypoint within metres.
+On the map, grid turns are whole multiples of 45 degrees. On the Earth they
+come out a little off: measured on the geodetic legs (each leg as east/north
+in the tangent plane at its waypoint, pymap3d; :func:`turn_angles_deg`, as
+`show` measures a mission), the flat map bends over the ellipsoid by ~1e-4
+degrees at 10 km from the origin; and the items carry the positions rounded to
+1e-7 degrees (at most `E7_ROUNDING_M` away), which can change a turn by up to
+:func:`rounding_tolerance_deg` (at most 0.18 degrees between 10 m legs), too
+little to matter to a vehicle that accepts a waypoint within metres. The
+check allows `TURN_TOLERANCE_DEG`, above the bend and far below the 45 degrees
+between two possible grid turns.
 
 Items, in order (ArduPilot; PX4 is the same without the home item):
 
@@ -30,7 +37,8 @@ Items, in order (ArduPilot; PX4 is the same without the home item):
 3. NAV_WAYPOINT at each turn point after the start, and the goal, at
    ``cruise_alt_m``: param2 the acceptance radius, param4 the yaw (the bearing
    of the leg flown into it, whole degrees, so a PX4 copter faces where it
-   flies). On ArduPilot only what it keeps (see `ArduPilotStorage`).
+   flies; measured between the items' own rounded positions). On ArduPilot
+   only what it keeps (see `ArduPilotStorage`).
 4. the end action: RTL (frame MISSION, no coordinates), LAND at the goal
    (altitude 0), or NAV_LOITER_UNLIM at the goal at cruise altitude. A plane
    lands with DO_LAND_START, an approach waypoint on the final leg and
@@ -64,13 +72,13 @@ from shapely.geometry import Point
 
 from bcaca_mav.config import GeoConfig, MissionConfig, VehicleConfig
 from bcaca_mav.errors import ConfigError, NoPathError, TurnLimitError, UnflyableError
-from bcaca_mav.geo import FLAT_MAP_LIMIT_M, cell2enu, cell2geodetic, check_geo, leg_enu, map_extent_m
+from bcaca_mav.geo import FLAT_MAP_LIMIT_M, check_geo, leg_enu, map_extent_m
 from bcaca_mav.grid import Cell
-from bcaca_mav.mission.coords import NAV_POSITION_COMMANDS, deg_to_e7
-from bcaca_mav.mission.enu import bearing_deg, turn_deg
+from bcaca_mav.mission.coords import NAV_POSITION_COMMANDS
+from bcaca_mav.mission.enu import EnuPath, bearing_deg, turn_deg
 from bcaca_mav.mission.fence import fence_items
 from bcaca_mav.mission.items import Firmware, Mission, MissionItem
-from bcaca_mav.mission.obstacles import MapObstacles, cell_xy, xy_cell
+from bcaca_mav.mission.obstacles import MapObstacles, cell_xy
 from bcaca_mav.mission.smooth import smooth_path
 from bcaca_mav.mission.track import PredictedTrack, check_track, predict_track
 from bcaca_mav.planning.moves import DIRECTIONS
@@ -146,7 +154,12 @@ def check_turns(lat_deg, lon_deg, max_turn_deg: float, names: Sequence[str] | No
                 alt_m: float = 0.0) -> np.ndarray:
     """The turn angles of the polyline; TurnLimitError at the first one above
     ``max_turn_deg`` (+ TURN_TOLERANCE_DEG). ``names`` label the vertices."""
-    angles = turn_angles_deg(lat_deg, lon_deg, alt_m)
+    return check_turn_angles(turn_angles_deg(lat_deg, lon_deg, alt_m), max_turn_deg, names)
+
+
+def check_turn_angles(angles: np.ndarray, max_turn_deg: float, names: Sequence[str] | None = None) -> np.ndarray:
+    """``angles`` (the turns at a polyline's inner vertices, degrees); TurnLimitError
+    at the first one above ``max_turn_deg`` (+ TURN_TOLERANCE_DEG)."""
     over = np.flatnonzero(angles > max_turn_deg + TURN_TOLERANCE_DEG)
     if over.size:
         i = int(over[0]) + 1
@@ -275,8 +288,7 @@ def rally_items(cells: Sequence[Cell], geo: GeoConfig, shape: tuple[int, int],
     """NAV_RALLY_POINT items at cell centres, ``alt_m`` above home."""
     if not cells:
         return ()
-    rows, cols = np.asarray(cells, dtype=np.int64).T
-    x, y = deg_to_e7(*cell2geodetic(rows, cols, geo, shape))
+    x, y = EnuPath.from_cells(cells, geo, shape).to_e7()
     return tuple(MissionItem(command=mavlink.MAV_CMD_NAV_RALLY_POINT, frame=FRAME_REL,
                              x=int(xi), y=int(yi), z=float(alt_m)) for xi, yi in zip(x, y))
 
@@ -341,10 +353,10 @@ def predict_cells(config: MissionConfig, cells: Sequence[Cell], obstacles: MapOb
     geo, vehicle = config.geo, config.vehicle
     assert geo is not None
     names = _point_names(cells, vehicle)
-    rows, cols = np.asarray(cells, dtype=np.int64).T
-    lat, lon = cell2geodetic(rows, cols, geo, config.grid.shape)
-    # The map lies at the origin's altitude; that is where its angles are exact.
-    check_turns(lat, lon, vehicle.max_turn_deg, names, alt_m=geo.origin_alt_m)
+    # On the map itself, where a grid turn is exactly what the planner turned; the
+    # items' geodetic turns differ by the bend and the rounding (module docstring).
+    check_turn_angles(EnuPath.from_cells(cells, geo, config.grid.shape).turn_angles_deg(),
+                      vehicle.max_turn_deg, names)
     xy = cell_xy(cells, geo.cell_size_m)
     zone_m = vehicle.kinematics.track_error_zone_m
     if zone_m is not None and margin_only is not None:
@@ -424,32 +436,41 @@ def build_mission(config: MissionConfig, result: PlanResult, *, fence: bool = Fa
     except (UnflyableError, TurnLimitError) as e:
         raise type(e)(f"{config.source}: {e}") from None
     cells = plan.cells
-    rows, cols = np.asarray(cells, dtype=np.int64).T
-    lat, lon = cell2geodetic(rows, cols, geo, grid.shape)
-    x, y = deg_to_e7(lat, lon)
-    yaw = np.concatenate(([0.0], np.round(leg_bearings_deg(x / 1e7, y / 1e7, geo.origin_alt_m)) % 360.0))
+    points = EnuPath.from_cells(cells, geo, grid.shape)
     acceptance = None
-    approach = None
+    approach_at = None
     loiter = None
-    runway = 0.0
-    if vehicle.vehicle_type == "plane":
+    plane = vehicle.vehicle_type == "plane"
+    if plane:
         # ArduPlane switches within param2 metres (a byte) when it is set: where the turn begins.
         acceptance = [min(255.0, float(math.ceil(v - 1e-6))) if v > 0 else 0.0 for v in plan.track.switch_m]
         landing_xy = plan.track.approach_xy if plan.track.loiter is None else plan.track.loiter[:2]
         if landing_xy is not None:
-            ar, ac = xy_cell(np.asarray(landing_xy), geo.cell_size_m)[0]
-            alat, alon = cell2geodetic(ar, ac, geo, grid.shape)
-            ax, ay = deg_to_e7(alat, alon)
-            approach = (int(ax), int(ay))
+            approach_at = EnuPath.from_map_xy(landing_xy, geo, grid.shape)
         if plan.track.loiter is not None:
             loiter = LoiterDown(radius_m=plan.track.loiter[2], direction=plan.track.loiter[3],
                                 alt_m=vehicle.kinematics.loiter_land_alt_m)
+    # Latitude/longitude, once for every position the items carry.
+    x, y = (points if approach_at is None else points.then(approach_at)).to_e7()
+    approach = None
+    if approach_at is not None:
+        approach = (int(x[-1]), int(y[-1]))
+        x, y = x[:-1], y[:-1]
+    # The yaw on the items' rounded positions, not the map's: it is the bearing a reader of
+    # the mission measures for the leg (`show`), and the two differ by up to the rounding
+    # (0.09 degrees on a 10 m leg) plus the meridians' convergence (0.06 degrees 10 km
+    # east of the origin at 35 degrees), enough to round to another whole degree.
+    yaw = np.concatenate(([0.0], np.round(leg_bearings_deg(x / 1e7, y / 1e7, geo.origin_alt_m)) % 360.0))
+    runway = 0.0
+    if plane:
         runway_xy = runway_direction(config)
         if runway_xy is None:
             runway = float(yaw[1]) if len(yaw) > 1 else 0.0
         else:
-            e, n = cell2enu(np.array([0.0, runway_xy[1]]), np.array([0.0, runway_xy[0]]), geo, grid.shape)
-            runway = float(round(math.degrees(math.atan2(e[1] - e[0], n[1] - n[0]))) % 360.0)
+            (e,), (n,) = EnuPath.from_cells([(0.0, 0.0), (runway_xy[1], runway_xy[0])], geo, grid.shape).legs_m()
+            # math's atan2, not numpy's: they differ in the last bit now and then, and a
+            # bearing on a tie (rotation_deg 0.5) would round the other way.
+            runway = float(round(math.degrees(math.atan2(e, n))) % 360.0)
     items = mission_items(x, y, vehicle, home_alt_m=geo.origin_alt_m, yaw_deg=yaw, acceptance_m=acceptance,
                           approach_e7=approach, runway_bearing_deg=runway, loiter=loiter)
     fence_part = fence_items(grid, geo) if fence else ()

@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import math
+from collections import Counter
 from dataclasses import replace
 
 import numpy as np
+import pymap3d
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
-from bcaca_mav.config import VehicleConfig
+from bcaca_mav.config import VehicleConfig, load_mission
 from bcaca_mav.errors import ConfigError, NoPathError, TurnLimitError
 from bcaca_mav.geo import cell2geodetic, geodetic2cell
 from bcaca_mav.mission.build import (
@@ -30,7 +32,7 @@ from bcaca_mav.planning.moves import MoveRules
 from bcaca_mav.planning.result import PlanResult
 from bcaca_mav.vehicle import CopterKinematics, PlaneKinematics
 
-from .support import CANBERRA, config_for, geos, grids, rows_config
+from .support import CANBERRA, MISSIONS, config_for, geos, grids, rows_config
 
 NAV_WP, TAKEOFF, SPEED, RTL = (mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_TAKEOFF,
                                mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH)
@@ -157,6 +159,39 @@ def test_rally_points_at_cell_centres_and_cruise_altitude():
                                np.array([it.lon_deg for it in mission.rally]), CANBERRA, (2, 4))
     assert list(zip(rows.tolist(), cols.tolist())) == [(1, 1), (1, 2)]
     assert {(it.frame, it.z) for it in mission.rally} == {(mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, 30.0)}
+
+
+def _count_geodesy(monkeypatch) -> Counter:
+    calls: Counter = Counter()
+
+    def counting(name):
+        real = getattr(pymap3d, name)
+
+        def counted(*args, **kwargs):
+            calls[name] += 1
+            return real(*args, **kwargs)
+        return counted
+
+    for name in ("enu2geodetic", "geodetic2enu"):
+        monkeypatch.setattr(pymap3d, name, counting(name))
+    return calls
+
+
+@pytest.mark.parametrize("case", ["copter", "plane_field"])
+def test_latitude_and_longitude_are_made_once_for_the_items(case, monkeypatch):
+    if case == "copter":
+        config = rows_config(["....", "....", "...."], (0, 0), (2, 3))
+        result = result_of([(0, 0), (0, 1), (1, 2), (2, 3)])
+    else:
+        # Three landings and two sets of legs tried, a loiter-down's centre among the items.
+        config = load_mission(MISSIONS / "plane_field.yaml")
+        result = plan_exact(config.grid, config.start, config.goal, config.rules)
+    calls = _count_geodesy(monkeypatch)
+    mission = build_mission(config, result)
+    assert len(mission.items) > 4
+    # Cells -> the local frame -> latitude/longitude once; back once, for the yaw
+    # measured between the items' rounded positions.
+    assert calls == {"enu2geodetic": 1, "geodetic2enu": 1}
 
 
 # ------------------------------------------------------------------ properties
