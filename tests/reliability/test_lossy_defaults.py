@@ -94,3 +94,36 @@ def test_an_upload_whose_last_attempt_failed_but_an_earlier_landed_is_verified()
 
         raw._upload_attempts = failed_at_count
         raw.upload_items(MissionType.MISSION, items)  # no UploadFailed: the vehicle holds them
+
+
+def test_a_failed_upload_that_landed_is_verified_when_the_first_read_fails():
+    """Soak: an attempt ended at MISSION_COUNT with ERROR, the read that followed was lost
+    at 20 % loss, and the vehicle held the whole new plan: a second read decides."""
+    from bcaca_mav.errors import MissionTransferError
+    from bcaca_mav.link.results import MissionResult
+    from bcaca_mav.link.transfer import MissionUploader
+
+    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=HOME)
+    items = _items(12, ARDUCOPTER)
+    with sim.Simulator(cfg) as s, Bridge.connect(s.connect_url, timeout_s=10) as bridge:
+        raw = bridge.mission_raw
+        raw.upload_items(MissionType.MISSION, items)
+
+        def failed_at_count(mission_type, sent, on_progress):
+            err = MissionTransferError("mission upload failed (count): the vehicle rejected it: ERROR",
+                                       result=MissionResult.ERROR, mission_type=mission_type, phase="count")
+            return MissionUploader(sent, mission_type), err
+
+        real, failures = raw._fetch, []
+
+        def lost_once(mission_type, **kw):
+            if not kw.get("cached") and not failures:
+                failures.append(mission_type)
+                raise MissionTransferError("mission download failed (count): no answer",
+                                           result=None, mission_type=mission_type, phase="count")
+            return real(mission_type, **kw)
+
+        raw._upload_attempts = failed_at_count
+        raw._fetch = lost_once
+        raw.upload_items(MissionType.MISSION, items)  # no UploadFailed: the second read shows them
+        assert failures == [MissionType.MISSION]

@@ -280,7 +280,11 @@ class MissionRaw:
         uploader, outcome = self._upload_attempts(mission_type, items, on_progress)
         if isinstance(outcome, MissionTransferError):
             err = outcome
+            # A read that fails on a lossy link is tried once more before the vehicle's
+            # plan is taken for unknown (soak at 20 %: one rally in 100 had landed).
             got = self._read_quietly(mission_type)
+            if got is None:
+                got = self._read_quietly(mission_type)
             if got is not None:
                 # Only the final ACK may have gone missing, of this attempt or of an earlier
                 # one (items sent ahead can complete an upload unasked; ArduPilot answers the
