@@ -150,6 +150,27 @@ def test_a_vehicle_that_takes_send_ahead_keeps_it_after_one_cancel():
     assert calls == [True, True] and not raw.fallback
 
 
+def test_an_error_at_the_last_item_with_every_item_sent_is_not_taken_for_send_ahead():
+    """ArduPilot's fence check answers ERROR at the last item; with items sent ahead the
+    vehicle never asked for some of them, but it had the whole plan before it."""
+    raw = MissionRaw(_loop(ARDUCOPTER), fast_recovery=None)
+    calls = []
+
+    def run(machine, on_progress=None):
+        calls.append(machine.send_ahead)
+        machine.sent_ahead = 2
+        if len(calls) % 2:  # at the last item, every item sent; then elsewhere, once
+            machine._n_sent = machine.total
+            stop = machine.total - 1
+        else:
+            stop = 1
+        raise MissionTransferError("ERROR", result=MissionResult.ERROR, mission_type=MT, stopped_at=stop)
+
+    raw._run = run
+    _, outcome = raw._upload_attempts(MT, tuple(mission(5)), None)
+    assert isinstance(outcome, MissionTransferError) and not raw.fallback and set(calls) == {True}
+
+
 def test_forced_fast_recovery_does_not_fall_back():
     raw = MissionRaw(_loop(ARDUCOPTER), fast_recovery=True)
     seen: list = []

@@ -280,11 +280,14 @@ class MissionRaw:
         uploader, outcome = self._upload_attempts(mission_type, items, on_progress)
         if isinstance(outcome, MissionTransferError):
             err = outcome
-            # A read that fails on a lossy link is tried once more before the vehicle's
-            # plan is taken for unknown (soak at 20 %: one rally in 100 had landed).
-            got = self._read_quietly(mission_type)
-            if got is None:
+            # A read that fails on a lossy link is tried again before the vehicle's plan is
+            # taken for unknown (soak at 20 %: a rally in 100 that had landed was read only
+            # at the third try, the vehicle still answering the upload's late copies).
+            got = None
+            for _ in range(READS_AFTER_FAILURE):
                 got = self._read_quietly(mission_type)
+                if got is not None:
+                    break
             if got is not None:
                 # Only the final ACK may have gone missing, of this attempt or of an earlier
                 # one (items sent ahead can complete an upload unasked; ArduPilot answers the
@@ -343,12 +346,15 @@ class MissionRaw:
                 return uploader, self._run(uploader, on_progress).opaque_id
             except MissionTransferError as err:
                 restartable = err.result in _RESTARTABLE
-                if uploader.sent_ahead and err.result in _AHEAD_SUSPECT and not uploader.all_requested:
+                judged_whole = uploader.all_requested or (uploader.sent_all and err.stopped_at == len(items) - 1)
+                if uploader.sent_ahead and err.result in _AHEAD_SUSPECT and not judged_whole:
                     # Maybe the items sent ahead: tried again, and after UPLOAD_ATTEMPTS
                     # such endings in a row once more with the spec's timing. Not when the
-                    # vehicle had asked for every item (it judged the whole plan: ArduPilot's
-                    # fence check answers ERROR at the end), nor when every attempt stopped
-                    # at the same item (that item is refused, however it is sent).
+                    # vehicle had the whole plan, asked for item by item or the rest sent
+                    # ahead, and answered at its last item (it judged the plan: ArduPilot's
+                    # fence check answers ERROR there; soak: a 70-item fence had turned
+                    # send-ahead off), nor when every attempt stopped at the same item (that
+                    # item is refused, however it is sent).
                     restartable = True
                     ahead_failures += 1
                     stops.add(err.stopped_at)
@@ -651,6 +657,10 @@ class MissionRaw:
             rtt=self._rtt,
             **self.transfer_options,
         )
+
+
+#: Reads of the vehicle's plan after a failed upload before it is taken for unknown.
+READS_AFTER_FAILURE = 3
 
 
 def _denied_patience_s(options: dict, patience: int, adaptive: bool) -> float:
