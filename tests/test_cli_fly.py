@@ -165,7 +165,8 @@ def test_a_fence_breach_fails_the_flight(monkeypatch, capsys: pytest.CaptureFixt
 def test_fly_waits_for_a_vehicle_that_has_no_position_yet(capsys: pytest.CaptureFixture[str]) -> None:
     # No position (and no home) for the first 60 simulated seconds: 3 s of wall time at
     # 20x, more than planning and connecting take. Where the vehicle stands is checked
-    # before the upload, so fly waits for it there. Telemetry as fly's own simulator
+    # before the upload, so fly waits for it there, then flies the whole mission (about
+    # 10 s in all: the flight's end is what says the wait did no harm). Telemetry as fly's own simulator
     # has it (bcaca-sim's default cap, 10 Hz of wall time, leaves gaps at 20x).
     home = build_from_config(load_mission(MISSION))[1].home  # the start cell, as fly's own simulator
     config = SimulatorConfig(listen="udpin:127.0.0.1:0", home=home, speedup=20, ready_after_s=60, telemetry_max_hz=80)

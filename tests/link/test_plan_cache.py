@@ -224,7 +224,10 @@ def _reads(bridge: Bridge) -> list:
 
 @pytest.fixture
 def simulator():
-    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=(47.397742, 8.545594, 488.0))
+    # At 10x the vehicle's clock passes ArduPilot's boot window (the bridge waits 5 s of
+    # it before an upload) in half a second; nothing here flies.
+    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=(47.397742, 8.545594, 488.0),
+                              speedup=10)
     with sim.Simulator(cfg) as s:
         yield s
 

@@ -55,7 +55,7 @@ def test_an_accepted_upload_whose_read_back_fails_once_is_read_again():
     from bcaca_mav.errors import MissionTransferError
     from bcaca_mav.link.results import MissionResult
 
-    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=HOME)
+    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=HOME, speedup=10)  # boots in 0.5 s
     with sim.Simulator(cfg) as s, Bridge.connect(s.connect_url, timeout_s=10) as bridge:
         raw = bridge.mission_raw
         real, failures = raw.download_items, []
@@ -81,7 +81,7 @@ def test_an_upload_whose_last_attempt_failed_but_an_earlier_landed_is_verified()
     from bcaca_mav.link.results import MissionResult
     from bcaca_mav.link.transfer import MissionUploader
 
-    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=HOME)
+    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=HOME, speedup=10)  # boots in 0.5 s
     items = _items(12, ARDUCOPTER)
     with sim.Simulator(cfg) as s, Bridge.connect(s.connect_url, timeout_s=10) as bridge:
         raw = bridge.mission_raw
@@ -103,7 +103,7 @@ def test_a_failed_upload_that_landed_is_verified_when_the_first_read_fails():
     from bcaca_mav.link.results import MissionResult
     from bcaca_mav.link.transfer import MissionUploader
 
-    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=HOME)
+    cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=HOME, speedup=10)  # boots in 0.5 s
     items = _items(12, ARDUCOPTER)
     with sim.Simulator(cfg) as s, Bridge.connect(s.connect_url, timeout_s=10) as bridge:
         raw = bridge.mission_raw

@@ -31,7 +31,8 @@ soak = _load_soak()
 def test_reduced_soak_is_never_corrupt_and_verified_up_to_20_percent() -> None:
     # Each rate in two parts side by side, each part with its own simulator process and relay
     # (bench/soak.py --jobs 8 --split 2): the uploads mostly wait on the spec's timeouts, so
-    # they overlap well even on two cores.
+    # they overlap well even on two cores. About 15 s: 64 uploads, 16 of them at 30 % loss,
+    # each classified by a second bridge; the one test of the whole path under loss.
     results = soak.soak_parallel(16, [0.0, 0.1, 0.2, 0.3], seed=11, options=soak.SoakOptions(max_items=20), jobs=8, split=2)
     table = soak.table(results)
     for r in results:
