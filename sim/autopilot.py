@@ -996,11 +996,19 @@ class Autopilot:
             _SENSORS, _SENSORS, _SENSORS, 150, voltage_mv, 1500 if self.flying else 100, remaining, 0, 0, 0, 0, 0, 0
         )
 
+    def _taking_off(self) -> bool:
+        """A takeoff is being flown: AUTO's NAV_TAKEOFF, or a TAKEOFF command's climb."""
+        if self._runner is not None and self.mode.behaviour is _B.AUTO:
+            return isinstance(self._runner.task, Takeoff)
+        return isinstance(self._task, Takeoff)
+
     def extended_sys_state(self) -> Any:
         v = self.vehicle
         if v.landed:
             landed = M.MAV_LANDED_STATE_ON_GROUND
-        elif v.vu_m_s > 0.5 and v.up_m < 5:
+        elif (not v.is_plane and self._taking_off()) or (v.vu_m_s > 0.5 and v.up_m < 5):
+            # ArduCopter's landed_state: TAKEOFF while its mode is taking off (is_taking_off),
+            # from the moment it leaves the ground, however slowly it climbs then.
             landed = M.MAV_LANDED_STATE_TAKEOFF
         elif self.mode.behaviour is _B.LAND or (v.vu_m_s < -0.3 and v.up_m < 5):
             landed = M.MAV_LANDED_STATE_LANDING

@@ -47,6 +47,11 @@ def _conftest() -> Any:
 _CONFTEST = _conftest()
 start_sitl = _CONFTEST.start_sitl
 
+# The tests share one pair of vehicles per module and run in file order: the first
+# arms them before they are ready, and the uploads after it rely on the boot window it
+# waits out (both answer NO_SPACE before). Under pytest-xdist they stay on one worker.
+pytestmark = pytest.mark.xdist_group("differential")
+
 M = mavlink
 SPEEDUP = 10.0
 HOME = (-35.363261, 149.165230, 584.0)  # start.sh's default home

@@ -62,8 +62,10 @@ def test_a_fleet_of_one_flies_on_a_single_sitl(tmp_path, sitl_factory, monkeypat
 
 def test_a_fleet_of_two_on_a_single_sitl_is_refused_before_any_upload(tmp_path, sitl_factory, capsys):
     sitl = sitl_factory(speedup=10)
+    # The whole heartbeat timeout is waited for the second vehicle that never comes: 10 s,
+    # enough for SITL's first HEARTBEAT once its SERIAL0 listens (about 1 s here).
     code = cli.main(
-        ["fly-batch", str(_fleet(tmp_path, ["a", "b"])), "--connect", sitl.url, "--workers", "1", "--heartbeat-timeout-s", "30"]
+        ["fly-batch", str(_fleet(tmp_path, ["a", "b"])), "--connect", sitl.url, "--workers", "1", "--heartbeat-timeout-s", "10"]
     )
     out, err = capsys.readouterr()
     assert code == 4
