@@ -16,6 +16,9 @@ from ArduPilot SITL" gives their reasons. Both vehicles run at SPEEDUP 10; one
 SITL and one simulator serve the whole module.
 """
 
+# Slow by nature, 10-25 s a test: ArduPilot SITL boots, settles its EKF and flies in
+# its own time (SPEEDUP 10); the simulator-only tests cover the same ground in seconds.
+
 from __future__ import annotations
 
 import importlib.util
@@ -416,7 +419,8 @@ def test_bad_item_gets_the_same_ack_and_leaves_the_same_mission(vehicles, name, 
 
 
 def test_abandoned_upload_leaves_the_same_mix(vehicles):
-    """10 items, then 20 abandoned after 5: 10 items, 1-4 new and 5-9 old (the issue's case)."""
+    """10 items, then 20 abandoned after 5: 10 items, 1-4 new and 5-9 old (the issue's case).
+    About 18 s: an abandoned upload ends on each vehicle's own timeout (ArduPilot's 8 s)."""
 
     def script(peer: Peer) -> Any:
         assert peer.upload(mission(10, 0)).type == M.MAV_MISSION_ACCEPTED
@@ -551,6 +555,8 @@ STREAMED = SIMULATED - {"HOME_POSITION"}
 
 
 def test_streams_only_when_asked(vehicles):
+    # About 25 s: each stream request is watched for a second of wall time on both vehicles
+    # (telemetry rates cannot be seen faster than they are sent).
     def script(peer: Peer) -> Any:
         out = []
         fresh = {m.get_type() for m in peer.collect(1.0)} & STREAMED
@@ -645,7 +651,8 @@ def test_commands_and_set_current(vehicles):
 
 
 def test_a_short_mission_is_reported_alike(vehicles):
-    """Takeoff, change speed, two waypoints, land: texts, reached items, states, landing."""
+    """Takeoff, change speed, two waypoints, land: texts, reached items, states, landing.
+    About 16 s: a real flight on both vehicles, SITL at SPEEDUP 10."""
 
     def script(peer: Peer) -> Any:
         items = [

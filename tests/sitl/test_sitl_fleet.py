@@ -7,6 +7,9 @@ that a fleet larger than the vehicles on the link is refused before any upload.
 The read-back is off (--no-verify) for the reason tests/sitl/test_sitl_fly.py gives.
 """
 
+# Slow by nature, 10-25 s a test: ArduPilot SITL boots, settles its EKF and flies in
+# its own time (SPEEDUP 10); the simulator-only tests cover the same ground in seconds.
+
 from __future__ import annotations
 
 import json
@@ -33,6 +36,7 @@ def _sitl_at_home(path: Path, sitl_factory, monkeypatch):
 
 
 def test_a_fleet_of_one_flies_on_a_single_sitl(tmp_path, sitl_factory, monkeypatch, capsys):
+    # About 17 s: a SITL boot and a whole flight at SPEEDUP 10.
     path = _fleet(tmp_path, ["solo"])
     sitl = _sitl_at_home(path, sitl_factory, monkeypatch)
     code = cli.main(

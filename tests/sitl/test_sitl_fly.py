@@ -8,6 +8,9 @@ param4), and the read-back comparison that knows this is built beside this work.
 Turn it on once that comparison is in.
 """
 
+# Slow by nature, 10-25 s a test: ArduPilot SITL boots, settles its EKF and flies in
+# its own time (SPEEDUP 10); the simulator-only tests cover the same ground in seconds.
+
 from __future__ import annotations
 
 from dataclasses import replace
@@ -50,6 +53,7 @@ def test_there_are_bundled_copter_missions():
 
 @pytest.mark.parametrize("path", COPTER_MISSIONS, ids=lambda p: p.stem)
 def test_fly_a_bundled_copter_mission_to_its_landing(path, sitl_factory, monkeypatch, capsys):
+    # 15-25 s each: SITL boots, its EKF settles, and the whole mission is flown at SPEEDUP 10.
     sitl = _sitl_at_start(path, sitl_factory, monkeypatch)
     reports = []
     real_fly = cli.fly

@@ -3,6 +3,9 @@ sent ahead of their requests (each NACKs what it did not expect, INVALID_SEQUENC
 goes on), every upload read back whole, no fall-back to the spec's timing; and neither
 fills the mission's opaque_id, so the previous plan is read before each upload."""
 
+# Slow by nature, 10-25 s a test: ArduPilot SITL boots, settles its EKF and flies in
+# its own time (SPEEDUP 10); the simulator-only tests cover the same ground in seconds.
+
 from __future__ import annotations
 
 import importlib.util

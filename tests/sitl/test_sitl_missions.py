@@ -7,6 +7,9 @@ clear through the bridge and through the CLI; set current; a half-written
 MAVLink 2 signing set up with SETUP_SIGNING; several instances at once.
 """
 
+# Slow by nature, 10-25 s a test: ArduPilot SITL boots, settles its EKF and flies in
+# its own time (SPEEDUP 10); the simulator-only tests cover the same ground in seconds.
+
 from __future__ import annotations
 
 import dataclasses

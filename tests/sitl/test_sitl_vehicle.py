@@ -12,6 +12,9 @@ stands and the pre-arm rules its mission trips, before anything is uploaded.
 - `params` and `check` on both.
 """
 
+# Slow by nature, 10-25 s a test: ArduPilot SITL boots, settles its EKF and flies in
+# its own time (SPEEDUP 10); the simulator-only tests cover the same ground in seconds.
+
 from __future__ import annotations
 
 import math
