@@ -230,7 +230,10 @@ def _fly_all(link, sim, entries, built, sysids, options: FleetOptions, tell) -> 
         for b, s in zip(built, sysids)
     ]
     flying = [i for i, o in enumerate(outcomes) if o.stage == LINK]
-    bridges: dict[int, Bridge] = {i: link.bridge(sysids[i], fast_recovery=options.link.fast_recovery, **transfer) for i in flying}
+    bridges: dict[int, Bridge] = {
+        i: link.bridge(sysids[i], fast_recovery=options.link.fast_recovery, plan_cache=options.link.plan_cache(), **transfer)
+        for i in flying
+    }
     lock = threading.Lock()
 
     def update(i: int, **changes) -> None:

@@ -34,4 +34,8 @@ class LinkOptions:
         return {"timeout_s": self.heartbeat_timeout_s, "signing_key": self.signing_key, "baud": self.baud,
                 "fast_recovery": self.fast_recovery, "allow_remote": self.allow_remote,
                 "target_system": self.target_system, "target_component": self.target_component,
-                "plan_cache": None if self.plan_cache_dir is None else PlanCache(self.plan_cache_dir)}
+                "plan_cache": self.plan_cache()}
+
+    def plan_cache(self) -> PlanCache | None:
+        """The plans known on the vehicle kept in ``plan_cache_dir`` (None: the session's own)."""
+        return None if self.plan_cache_dir is None else PlanCache(self.plan_cache_dir)

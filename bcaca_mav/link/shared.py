@@ -28,6 +28,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from bcaca_mav.errors import LinkError
 from bcaca_mav.link.bridge import MAV_COMP_ID_MISSIONPLANNER, Bridge
 from bcaca_mav.link.connection import Beater, open_checked
+from bcaca_mav.link.plan_cache import PlanCache
 from bcaca_mav.link.signing import SigningCounters
 from bcaca_mav.link.transfer import DEFAULT_ITEM_TIMEOUT_S, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S
 
@@ -192,7 +193,8 @@ class SharedLink:
         transfer_timeout_s: float = DEFAULT_TIMEOUT_S,
         item_timeout_s: float = DEFAULT_ITEM_TIMEOUT_S,
         retries: int = DEFAULT_RETRIES,
-        fast_recovery: bool = False,
+        fast_recovery: bool | None = None,
+        plan_cache: PlanCache | None = None,
     ) -> Bridge:
         """A Bridge to the vehicle ``sysid`` (already heard: see discover) over this
         link; closing it ends its session, not the link."""
@@ -213,6 +215,7 @@ class SharedLink:
             item_timeout_s=item_timeout_s,
             retries=retries,
             fast_recovery=fast_recovery,
+            plan_cache=plan_cache,
         )
 
     def release(self, sysid: int) -> None:

@@ -7,8 +7,11 @@ import pytest
 from lossy_relay import Faults, LossyRelay
 
 import sim
+from bcaca_mav.errors import MissionTransferError
 from bcaca_mav.link.bridge import Bridge
 from bcaca_mav.link.firmware import ARDUCOPTER, PX4
+from bcaca_mav.link.results import MissionResult
+from bcaca_mav.link.transfer import MissionUploader
 from bcaca_mav.mission.items import MissionItem, MissionType
 
 HOME = (47.397742, 8.545594, 488.0)
@@ -52,8 +55,6 @@ def test_defaults_through_the_relay_send_ahead_and_land(firmware, profile):
 
 def test_an_accepted_upload_whose_read_back_fails_once_is_read_again():
     """Soak: ArduPilot's ERROR for an item of the upload that arrived late ended the read-back."""
-    from bcaca_mav.errors import MissionTransferError
-    from bcaca_mav.link.results import MissionResult
 
     cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=HOME, speedup=10)  # boots in 0.5 s
     with sim.Simulator(cfg) as s, Bridge.connect(s.connect_url, timeout_s=10) as bridge:
@@ -74,46 +75,39 @@ def test_an_accepted_upload_whose_read_back_fails_once_is_read_again():
         assert [(it.x, it.y) for it in s.vehicle().mission(MissionType.MISSION)][1:] == [(it.x, it.y) for it in items][1:]
 
 
+def _failing_at_count(raw) -> None:
+    """Every upload attempt from now on ends at MISSION_COUNT with ArduPilot's ERROR for
+    a late item of the one before (soak), whatever the vehicle holds."""
+
+    def failed_at_count(mission_type, sent, on_progress):
+        err = MissionTransferError("mission upload failed (count): the vehicle rejected it: ERROR",
+                                   result=MissionResult.ERROR, mission_type=mission_type, phase="count")
+        return MissionUploader(sent, mission_type), err
+
+    raw._upload_attempts = failed_at_count
+
+
 def test_an_upload_whose_last_attempt_failed_but_an_earlier_landed_is_verified():
     """Soak: an attempt landed with its ACK lost; the next attempt's MISSION_COUNT got
     ArduPilot's ERROR for a late item of it. The read-back decides, whatever was sent."""
-    from bcaca_mav.errors import MissionTransferError
-    from bcaca_mav.link.results import MissionResult
-    from bcaca_mav.link.transfer import MissionUploader
-
     cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=HOME, speedup=10)  # boots in 0.5 s
     items = _items(12, ARDUCOPTER)
     with sim.Simulator(cfg) as s, Bridge.connect(s.connect_url, timeout_s=10) as bridge:
         raw = bridge.mission_raw
         raw.upload_items(MissionType.MISSION, items)
-
-        def failed_at_count(mission_type, sent, on_progress):
-            err = MissionTransferError("mission upload failed (count): the vehicle rejected it: ERROR",
-                                       result=MissionResult.ERROR, mission_type=mission_type, phase="count")
-            return MissionUploader(sent, mission_type), err
-
-        raw._upload_attempts = failed_at_count
+        _failing_at_count(raw)
         raw.upload_items(MissionType.MISSION, items)  # no UploadFailed: the vehicle holds them
 
 
 def test_a_failed_upload_that_landed_is_verified_when_the_first_read_fails():
     """Soak: an attempt ended at MISSION_COUNT with ERROR, the read that followed was lost
     at 20 % loss, and the vehicle held the whole new plan: a second read decides."""
-    from bcaca_mav.errors import MissionTransferError
-    from bcaca_mav.link.results import MissionResult
-    from bcaca_mav.link.transfer import MissionUploader
-
     cfg = sim.SimulatorConfig(listen="udpin:127.0.0.1:0", firmware="ardupilot", home=HOME, speedup=10)  # boots in 0.5 s
     items = _items(12, ARDUCOPTER)
     with sim.Simulator(cfg) as s, Bridge.connect(s.connect_url, timeout_s=10) as bridge:
         raw = bridge.mission_raw
         raw.upload_items(MissionType.MISSION, items)
-
-        def failed_at_count(mission_type, sent, on_progress):
-            err = MissionTransferError("mission upload failed (count): the vehicle rejected it: ERROR",
-                                       result=MissionResult.ERROR, mission_type=mission_type, phase="count")
-            return MissionUploader(sent, mission_type), err
-
+        _failing_at_count(raw)
         real, failures = raw._fetch, []
 
         def lost_once(mission_type, **kw):
@@ -123,7 +117,6 @@ def test_a_failed_upload_that_landed_is_verified_when_the_first_read_fails():
                                            result=None, mission_type=mission_type, phase="count")
             return real(mission_type, **kw)
 
-        raw._upload_attempts = failed_at_count
         raw._fetch = lost_once
         raw.upload_items(MissionType.MISSION, items)  # no UploadFailed: the second read shows them
         assert failures == [MissionType.MISSION]

@@ -148,7 +148,7 @@ class MissionRaw:
         timeout_s: float = DEFAULT_TIMEOUT_S,
         item_timeout_s: float = DEFAULT_ITEM_TIMEOUT_S,
         retries: int = DEFAULT_RETRIES,
-        fast_recovery: bool | None = False,
+        fast_recovery: bool | None = None,
         plan_cache: PlanCache | None = None,
     ) -> None:
         self._loop = loop
